@@ -1,0 +1,4 @@
+pybind11_add_module(_core MODULE module.cpp perception_bindings.cpp)
+fsai_set_options(_core)
+target_link_libraries(_core PRIVATE fsai_perception)
+install(TARGETS _core DESTINATION .)

@@ -1,0 +1,10 @@
+#pragma once
+
+#include <pybind11/pybind11.h>
+
+namespace fsai::bindings {
+
+// One function per area, each filling its submodule of fsai._core.
+void define_perception(pybind11::module_& m);
+
+}  // namespace fsai::bindings

@@ -1,0 +1,9 @@
+#include <pybind11/pybind11.h>
+
+#include "bindings/bindings.hpp"
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "fsai's C++ core: one submodule per area of the stack";
+  auto perception = m.def_submodule("perception", "LiDAR cone detection and tracking");
+  fsai::bindings::define_perception(perception);
+}

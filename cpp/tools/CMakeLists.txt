@@ -1,0 +1,3 @@
+add_executable(fsai_lidar_replay lidar_replay.cpp)
+fsai_set_options(fsai_lidar_replay)
+target_link_libraries(fsai_lidar_replay PRIVATE fsai_perception)

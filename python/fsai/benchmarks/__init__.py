@@ -1,0 +1,1 @@
+"""Benchmarks behind `python -m fsai.bench`, each stage against its baseline."""

@@ -1,0 +1,1 @@
+"""Perception: cone detection from LiDAR (and, later, camera) and its evaluation."""

@@ -1,0 +1,1 @@
+"""Simulation: synthetic sensors and scenes (the pybullet world comes later)."""
