@@ -117,3 +117,15 @@ def test_accumulate_pools_counts_not_ratios() -> None:
     other = evaluate_detections(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), bands=((0, 5),))
     with pytest.raises(ValueError):
         accumulate([first, other])
+
+
+def test_median_error_by_band():
+    truth = np.array([[5.0, 0.0], [6.0, 0.0], [15.0, 0.0]])
+    detected = truth + np.array([[0.02, 0.0], [0.04, 0.0], [0.0, 0.10]])
+    m = evaluate_detections(detected, truth, np.array([5.0, 6.0, 15.0]))
+    by_band = m.median_error_by_band
+    assert by_band["0_10"] == pytest.approx(0.03)
+    assert by_band["10_20"] == pytest.approx(0.10)
+    assert np.isnan(by_band["20_30"])
+    pooled = accumulate([m, m]).median_error_by_band
+    assert pooled["0_10"] == pytest.approx(0.03)

@@ -53,6 +53,9 @@ def test_recall_precision_and_position_error(settings, mount, kwargs):
     assert m.recall_min_returns >= 0.95
     assert m.precision >= 0.98
     assert m.median_error_m <= 0.05
+    by_band = m.median_error_by_band
+    assert by_band["0_10"] <= 0.03
+    assert by_band["10_20"] <= 0.05
     # The blind band (14.3-27.2 m for a small cone at a 0.8 m mount) leaves 20-30 m mostly dark.
     assert m.recall["20_30"] < 0.5
 

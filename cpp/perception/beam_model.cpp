@@ -31,7 +31,11 @@ float BeamModel::expected_returns(const ConeGeometry& cone, float range_m, float
   const float arc_per_step = range_m * azimuth_step_rad_;  // lateral spacing of one ring's rays
   float total = 0.0F;
   for (const float tan_e : tan_elevation_) {
-    const float h = sensor_height_m + range_m * tan_e;
+    // The ring meets the visible half of the surface between range - radius (in front) and
+    // range (at the sides): take its height halfway, half a radius in front of the axis.
+    const float h_axis = sensor_height_m + range_m * tan_e;
+    const float front = range_m - 0.5F * cone.radius_at(std::clamp(h_axis, 0.0F, cone.height_m));
+    const float h = sensor_height_m + front * tan_e;
     if (h < min_height_m || h > cone.height_m) continue;
     total += 2.0F * cone.radius_at(h) / arc_per_step;
   }

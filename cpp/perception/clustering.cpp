@@ -58,12 +58,7 @@ void GridClusterer::euclidean(const PointVector& points, float tolerance_m, Clus
   grid_.build(points, tolerance_m);
   parent_.resize(n);
   std::iota(parent_.begin(), parent_.end(), 0u);
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto self = static_cast<std::uint32_t>(i);
-    grid_.for_each_within(points[i].x, points[i].y, tolerance_m, [&](std::uint32_t j) {
-      if (j > self) unite(self, j);
-    });
-  }
+  grid_.for_each_pair_within(tolerance_m, [&](std::uint32_t i, std::uint32_t j) { unite(i, j); });
   collect(n, nullptr, out);
 }
 

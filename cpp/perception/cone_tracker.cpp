@@ -27,6 +27,7 @@ ConeTracker::ConeTracker(const TrackerConfig& config, const LidarDetectorConfig&
     : config_(config),
       crop_(detector.crop),
       small_cone_(detector.small_cone),
+      large_cone_(detector.large_cone),
       band_min_height_m_(detector.candidates.min_height_m),
       beam_(detector.sensor) {
   config_.window = std::clamp(config_.window, 1, 32);
@@ -38,12 +39,14 @@ void ConeTracker::reset() {
   next_id_ = 0;
 }
 
-bool ConeTracker::visible(const Eigen::Vector2f& base_xy,
-                          const Eigen::Matrix4f& base_T_lidar) const {
+bool ConeTracker::visible(const TrackedCone& track, const Eigen::Matrix4f& base_T_lidar) const {
+  const Eigen::Vector2f& base_xy = track.position_base;
   const float range =
       std::hypot(base_xy.x() - base_T_lidar(0, 3), base_xy.y() - base_T_lidar(1, 3));
   if (range < crop_.min_range_m || range > crop_.max_range_m) return false;
-  return beam_.expected_returns(small_cone_, range, base_T_lidar(2, 3), band_min_height_m_) >=
+  // The mount height stands for the sensor's height over the ground: the tracker sees no ground.
+  const ConeGeometry& cone = track.size == ConeSize::kLarge ? large_cone_ : small_cone_;
+  return beam_.expected_returns(cone, range, base_T_lidar(2, 3), band_min_height_m_) >=
          config_.min_expected_returns;
 }
 
@@ -127,7 +130,7 @@ void ConeTracker::update(const std::vector<LidarCone>& cones, const Eigen::Matri
         transform_xy(base_T_odom, track.position_odom.x(), track.position_odom.y());
     if (!track_taken_[t]) {
       ++track.unseen;
-      if (visible(track.position_base, base_T_lidar)) ++track.misses;
+      if (visible(track, base_T_lidar)) ++track.misses;
     }
     if (count_hits(track.history, config_.window) >= config_.confirm_hits) track.confirmed = true;
   }

@@ -45,7 +45,7 @@ class ConeTracker {
   void reset();
 
  private:
-  bool visible(const Eigen::Vector2f& base_xy, const Eigen::Matrix4f& base_T_lidar) const;
+  bool visible(const TrackedCone& track, const Eigen::Matrix4f& base_T_lidar) const;
   void correct(TrackedCone& track, const LidarCone& cone, const Eigen::Vector2f& odom_xy) const;
   void associate(const std::vector<Eigen::Vector2f>& measured);
   bool expired(const TrackedCone& track) const;
@@ -53,6 +53,7 @@ class ConeTracker {
   TrackerConfig config_;
   CropConfig crop_;
   ConeGeometry small_cone_;
+  ConeGeometry large_cone_;
   float band_min_height_m_;
   BeamModel beam_;
   std::vector<TrackedCone> tracks_;

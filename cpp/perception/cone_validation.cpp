@@ -127,6 +127,22 @@ float ConeValidator::confidence(const ScanContext& scan, const Extent& e,
   return weights > 0.0F ? std::clamp(weighted / weights, 0.0F, 1.0F) : 0.0F;
 }
 
+ConeValidator::Fit ConeValidator::fit_shape(const ScanContext& scan, const Extent& e,
+                                            const ConeGeometry& geometry,
+                                            const std::uint32_t* begin,
+                                            const std::uint32_t* end) const {
+  float mean_radius = 0.0F;
+  for (const std::uint32_t* it = begin; it != end; ++it) {
+    const PointXYZI& p = scan.candidates[*it];
+    mean_radius += geometry.radius_at(p.z - scan.ground.height(p.x, p.y));
+  }
+  mean_radius /= static_cast<float>(e.n);
+  Fit fit;
+  fit.centre = e.centroid + e.ray * (kVisibleSurfaceDepth * mean_radius);
+  fit.score = confidence(scan, e, geometry, fit.centre, begin, end);
+  return fit;
+}
+
 // Agreement of the returns with the returns expected at that range, 1 when equal: too few is
 // a partly hidden object, too many is something larger, and any return where beam geometry
 // expects none on a cone (between the rings) is most likely not a cone.
@@ -153,22 +169,20 @@ Rejection ConeValidator::evaluate(const ScanContext& scan, const std::uint32_t* 
   if (e.top_m > large_.height_m + validation_.height_tolerance_m) return Rejection::kTooTall;
 
   const ConeSize size = classify(e, sensor_height);
-  const ConeGeometry& geometry = size == ConeSize::kLarge ? large_ : small_;
-  float mean_radius = 0.0F;
-  for (const std::uint32_t* it = begin; it != end; ++it) {
-    const PointXYZI& p = scan.candidates[*it];
-    mean_radius += geometry.radius_at(p.z - scan.ground.height(p.x, p.y));
+  // A cone of unknown size is judged as whichever of the two shapes fits it better.
+  Fit fit = fit_shape(scan, e, size == ConeSize::kLarge ? large_ : small_, begin, end);
+  if (size == ConeSize::kUnknown) {
+    const Fit as_large = fit_shape(scan, e, large_, begin, end);
+    if (as_large.score > fit.score) fit = as_large;
   }
-  mean_radius /= static_cast<float>(n);
-  const Eigen::Vector2f centre = e.centroid + e.ray * (kVisibleSurfaceDepth * mean_radius);
+  const Eigen::Vector2f centre = fit.centre;
 
   bool under_tall_object = false;
   scan.column_index.for_each_within(centre.x(), centre.y(), validation_.column_radius_m,
                                     [&](std::uint32_t) { under_tall_object = true; });
   if (under_tall_object) return Rejection::kUnderTallObject;
-
-  const float score = confidence(scan, e, geometry, centre, begin, end);
-  if (score < confidence_.min_confidence) return Rejection::kLowConfidence;
+  if (fit.score < confidence_.min_confidence) return Rejection::kLowConfidence;
+  const float score = fit.score;
 
   cone.x = centre.x();
   cone.y = centre.y();

@@ -41,11 +41,18 @@ class ConeValidator {
 
  private:
   struct Extent;
+  struct Fit {
+    Eigen::Vector2f centre = Eigen::Vector2f::Zero();
+    float score = 0.0F;  // the confidence
+  };
 
   Extent measure(const ScanContext& scan, const std::uint32_t* begin,
                  const std::uint32_t* end) const;
   ConeSize classify(const Extent& e, float sensor_height_m) const;
   float count_score(int n, float expected) const;
+  // The cone's centre and the confidence, were the cluster a cone of this shape.
+  Fit fit_shape(const ScanContext& scan, const Extent& e, const ConeGeometry& geometry,
+                const std::uint32_t* begin, const std::uint32_t* end) const;
   float confidence(const ScanContext& scan, const Extent& e, const ConeGeometry& geometry,
                    const Eigen::Vector2f& centre, const std::uint32_t* begin,
                    const std::uint32_t* end) const;

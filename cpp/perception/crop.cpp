@@ -24,7 +24,7 @@ CropCounts crop_scan(const ScanView& scan, const Eigen::Matrix4f& base_T_lidar,
   const float max_r2 = config.max_range_m * config.max_range_m;
   for (std::size_t i = 0; i < scan.size(); ++i) {
     const Eigen::Vector3f p = rotation * Eigen::Vector3f(scan.x(i), scan.y(i), scan.z(i)) + origin;
-    if (!p.allFinite()) {  // NaN input, or huge coordinates that overflowed
+    if (!p.allFinite()) {  // NaN or inf input, or coordinates that overflowed in the transform
       ++counts.non_finite;
       continue;
     }

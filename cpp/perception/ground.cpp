@@ -18,25 +18,37 @@ constexpr float kPriorLengthM = 10.0F;
 // Least-squares passes over all points near the plane, in bands of 3, 2 and 1 refine_band_m.
 constexpr int kRefineIterations = 3;
 
-// Accumulates the normal equations of z = a + b x + c y.
+// A bound on the lowest-point grid, whatever the crop window.
+constexpr double kMaxGroundCells = 1.0e6;
+
+// Accumulates the normal equations of z = a + b x + c y as plain sums.
 struct PlaneNormalEquations {
-  Eigen::Matrix3d lhs = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  double n = 0.0, sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0, syy = 0.0;
+  double sz = 0.0, sxz = 0.0, syz = 0.0;
   std::size_t count = 0;
 
-  void add(float x, float y, float z) {
-    const Eigen::Vector3d a(1.0, x, y);
-    lhs.noalias() += a * a.transpose();
-    rhs.noalias() += a * static_cast<double>(z);
+  void add(float xf, float yf, float zf) {
+    const double x = xf;
+    const double y = yf;
+    const double z = zf;
+    n += 1.0;
+    sx += x;
+    sy += y;
+    sxx += x * x;
+    sxy += x * y;
+    syy += y * y;
+    sz += z;
+    sxz += x * z;
+    syz += y * z;
     ++count;
   }
 
   // Solves with a pull of `weight` towards the flat plane z = 0.
   GroundPlane solve(double weight) const {
-    Eigen::Matrix3d m = lhs;
     const double s2 = static_cast<double>(kPriorLengthM * kPriorLengthM);
-    m.diagonal() += Eigen::Vector3d(weight, weight * s2, weight * s2);
-    const Eigen::Vector3d p = m.ldlt().solve(rhs);
+    Eigen::Matrix3d m;
+    m << n + weight, sx, sy, sx, sxx + weight * s2, sxy, sy, sxy, syy + weight * s2;
+    const Eigen::Vector3d p = m.ldlt().solve(Eigen::Vector3d(sz, sxz, syz));
     return GroundPlane{static_cast<float>(p(0)), static_cast<float>(p(1)),
                        static_cast<float>(p(2))};
   }
@@ -83,7 +95,12 @@ void GroundEstimator::collect_cell_lowest() {
     min_y = std::min(min_y, p.y);
     max_y = std::max(max_y, p.y);
   }
-  const float inv = 1.0F / config_.cell_size_m;
+  // Coarser cells for a very wide scan rather than a huge grid.
+  const double area = static_cast<double>(max_x - min_x + config_.cell_size_m) *
+                      static_cast<double>(max_y - min_y + config_.cell_size_m);
+  const float cell_m =
+      std::max({config_.cell_size_m, 1e-2F, static_cast<float>(std::sqrt(area / kMaxGroundCells))});
+  const float inv = 1.0F / cell_m;
   const int nx = static_cast<int>((max_x - min_x) * inv) + 1;
   const int ny = static_cast<int>((max_y - min_y) * inv) + 1;
   const std::size_t cells = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);

@@ -91,7 +91,7 @@ struct ConfidenceConfig {
   float intensity_weight = 0.15F;  // only where the scan has intensity
   float shape_sigma_m = 0.04F;
   float intensity_reference = 0.6F;  // this mean intensity or more scores 1
-  float min_confidence = 0.5F;       // below: not reported
+  float min_confidence = 0.6F;       // below: not reported
 };
 
 // Stage 6: multi-frame tracking in the odom frame.

@@ -172,6 +172,8 @@ def run(n_scans: int = 20, repeat: int = 5, seed: int = 7) -> dict[str, object]:
     result["recall_min3_any_returns"] = allr.recall_min_returns
     result["precision"] = body.precision
     result["position_error_median_m"] = body.median_error_m
+    for key, value in body.median_error_by_band.items():
+        result[f"position_error_median_{key}_m"] = value
     result["ground_error_median_m"] = float(np.median(ground_err))
     result.update(_baseline_keys(base))
     result.update(_variants(settings, scans, mount))

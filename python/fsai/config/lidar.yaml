@@ -60,7 +60,7 @@ detector:
     intensity_weight: 0.15
     shape_sigma_m: 0.04
     intensity_reference: 0.6
-    min_confidence: 0.5
+    min_confidence: 0.6
   small_cone:
     base_width_m: 0.228
     plate_height_m: 0.02

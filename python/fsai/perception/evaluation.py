@@ -66,6 +66,7 @@ class DetectionMetrics:
     n_min_returns : in-scope truth cones with at least ``min_returns`` returns.
     tp_min_returns : those of them that were matched.
     errors_m : matched position errors (truth in scope).
+    error_bands : band index of each error's truth cone.
     """
 
     bands: Bands
@@ -77,6 +78,16 @@ class DetectionMetrics:
     n_min_returns: int
     tp_min_returns: int
     errors_m: np.ndarray
+    error_bands: np.ndarray
+
+    @property
+    def median_error_by_band(self) -> dict[str, float]:
+        """Median matched position error per band key; NaN where nothing was matched."""
+        out = {}
+        for i, key in enumerate(self.tp):
+            errors = self.errors_m[self.error_bands == i]
+            out[key] = float(np.median(errors)) if errors.size else float("nan")
+        return out
 
     @property
     def recall(self) -> dict[str, float]:
@@ -184,6 +195,7 @@ def evaluate_detections(
 
     pair_in_scope = truth_in_scope[truth_idx]
     errors = np.linalg.norm(det[det_idx] - truth[truth_idx], axis=1)[pair_in_scope]
+    error_bands = truth_band[truth_idx][pair_in_scope]
     return DetectionMetrics(
         bands=band_tuple,
         tp=tp,
@@ -194,6 +206,7 @@ def evaluate_detections(
         n_min_returns=n_min,
         tp_min_returns=tp_min,
         errors_m=errors,
+        error_bands=error_bands,
     )
 
 
@@ -218,4 +231,5 @@ def accumulate(metrics_list: Sequence[DetectionMetrics]) -> DetectionMetrics:
         n_min_returns=sum(m.n_min_returns for m in metrics_list),
         tp_min_returns=sum(m.tp_min_returns for m in metrics_list),
         errors_m=np.concatenate([m.errors_m for m in metrics_list]),
+        error_bands=np.concatenate([m.error_bands for m in metrics_list]),
     )

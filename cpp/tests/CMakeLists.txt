@@ -1,0 +1,13 @@
+include(GoogleTest)
+add_executable(test_perception
+  test_beam_model.cpp
+  test_clustering.cpp
+  test_crop.cpp
+  test_detector.cpp
+  test_ground.cpp
+  test_tracker.cpp
+  test_validation.cpp
+  synthetic_scan.cpp)
+fsai_set_options(test_perception)
+target_link_libraries(test_perception PRIVATE fsai_perception GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_perception)
