@@ -84,8 +84,8 @@ profile: install
 	  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFSAI_BUILD_TESTS=OFF
 	PATH=$(CURDIR)/$(VENV)/bin:$$PATH cmake --build build/cpp-profile -j$(JOBS) --target fsai_lidar_replay
 	valgrind --tool=callgrind --callgrind-out-file=build/profile/callgrind.out \
-	  build/cpp-profile/tools/fsai_lidar_replay build/profile/scans.bin 4
-	callgrind_annotate --inclusive=no build/profile/callgrind.out 2>/dev/null | head -n 40
+	  build/cpp-profile/tools/fsai_lidar_replay build/profile/scans.bin 20
+	callgrind_annotate --inclusive=no build/profile/callgrind.out 2>/dev/null | grep -E "^ *[0-9,]+ \(" | head -n 16
 
 clean:
 	rm -rf build $(VENV)

@@ -57,7 +57,7 @@ def test_baseline_ground_matches_the_cpp_estimate(settings, mount):
     detector.detect_points(scan.points)
     xyz = scan.points[:, :3].astype(np.float64) + mount[:3, 3]
     np.testing.assert_allclose(
-        ground_plane(xyz, settings.detector.ground), detector.stats["ground_plane"], atol=2e-3
+        ground_plane(xyz, settings.detector.ground), detector.stats["ground_plane"], atol=1e-4
     )
     found = detect_cones_paper(scan.points, mount, settings.detector)
     assert found.shape[1] == 2 and len(found) > 5

@@ -328,10 +328,12 @@ void define_configs(py::module_& m) {
               FSAI_FIELD(GroundConfig, coarse_tolerance_m)
                   FSAI_FIELD(GroundConfig, fine_tolerance_m) FSAI_FIELD(GroundConfig, iterations)
                       FSAI_FIELD(GroundConfig, refine_band_m) FSAI_FIELD(GroundConfig, prior_weight)
-                          FSAI_FIELD(GroundConfig, min_cells)
-                              FSAI_FIELD(GroundConfig, ransac_distance_m)
-                                  FSAI_FIELD(GroundConfig, ransac_max_iterations)
-                                      FSAI_FIELD(GroundConfig, lowest_percentile);
+                          FSAI_FIELD(GroundConfig, prior_length_m)
+                              FSAI_FIELD(GroundConfig, refine_iterations)
+                                  FSAI_FIELD(GroundConfig, min_cells)
+                                      FSAI_FIELD(GroundConfig, ransac_distance_m)
+                                          FSAI_FIELD(GroundConfig, ransac_max_iterations)
+                                              FSAI_FIELD(GroundConfig, lowest_percentile);
   py::class_<CandidateConfig>(m, "CandidateConfig")
       .def(py::init<>()) FSAI_FIELD(CandidateConfig, min_height_m)
           FSAI_FIELD(CandidateConfig, max_height_m) FSAI_FIELD(CandidateConfig, column_min_height_m)
@@ -353,7 +355,8 @@ void define_configs(py::module_& m) {
           FSAI_FIELD(ConfidenceConfig, shape_weight) FSAI_FIELD(ConfidenceConfig, intensity_weight)
               FSAI_FIELD(ConfidenceConfig, shape_sigma_m)
                   FSAI_FIELD(ConfidenceConfig, intensity_reference)
-                      FSAI_FIELD(ConfidenceConfig, min_confidence);
+                      FSAI_FIELD(ConfidenceConfig, min_expected_returns)
+                          FSAI_FIELD(ConfidenceConfig, min_confidence);
   py::class_<TrackerConfig>(m, "TrackerConfig")
       .def(py::init<>()) FSAI_FIELD(TrackerConfig, gate_m) FSAI_FIELD(TrackerConfig, window)
           FSAI_FIELD(TrackerConfig, confirm_hits) FSAI_FIELD(TrackerConfig, max_misses)
@@ -361,7 +364,8 @@ void define_configs(py::module_& m) {
                   FSAI_FIELD(TrackerConfig, position_sigma_m)
                       FSAI_FIELD(TrackerConfig, position_sigma_per_m)
                           FSAI_FIELD(TrackerConfig, process_sigma_m)
-                              FSAI_FIELD(TrackerConfig, min_expected_returns);
+                              FSAI_FIELD(TrackerConfig, min_expected_returns)
+                                  FSAI_FIELD(TrackerConfig, confidence_smoothing);
   py::class_<LidarDetectorConfig>(m, "LidarDetectorConfig")
       .def(py::init<>()) FSAI_FIELD(LidarDetectorConfig, sensor)
           FSAI_FIELD(LidarDetectorConfig, crop) FSAI_FIELD(LidarDetectorConfig, ground)

@@ -57,8 +57,9 @@ void ConeTracker::correct(TrackedCone& track, const LidarCone& cone,
   const Eigen::Matrix2f gain = track.covariance * (track.covariance + r).inverse();
   track.position_odom += gain * (odom_xy - track.position_odom);
   track.covariance = (Eigen::Matrix2f::Identity() - gain) * track.covariance;
-  track.confidence =
-      track.hits == 0 ? cone.confidence : 0.7F * track.confidence + 0.3F * cone.confidence;
+  const float alpha = config_.confidence_smoothing;
+  track.confidence = track.hits == 0 ? cone.confidence
+                                     : (1.0F - alpha) * track.confidence + alpha * cone.confidence;
   if (cone.size == ConeSize::kSmall) ++track.small_votes;
   if (cone.size == ConeSize::kLarge) ++track.large_votes;
   if (track.small_votes != track.large_votes) {

@@ -13,10 +13,6 @@ namespace {
 // in front of its axis.
 constexpr float kVisibleSurfaceDepth = 3.14159265F / 4.0F;
 
-// Floor of the expected returns in the count score: where no ring should meet a cone, a
-// cluster of n returns scores 0.5 / n.
-constexpr float kMinExpectedReturns = 0.5F;
-
 }  // namespace
 
 struct ConeValidator::Extent {
@@ -145,10 +141,11 @@ ConeValidator::Fit ConeValidator::fit_shape(const ScanContext& scan, const Exten
 
 // Agreement of the returns with the returns expected at that range, 1 when equal: too few is
 // a partly hidden object, too many is something larger, and any return where beam geometry
-// expects none on a cone (between the rings) is most likely not a cone.
+// expects none on a cone (between the rings) is most likely not a cone: with the expected
+// count floored at min_expected_returns, n returns there score min_expected_returns / n.
 float ConeValidator::count_score(int n, float expected) const {
   const float seen = static_cast<float>(n);
-  const float wanted = std::max(expected, kMinExpectedReturns);
+  const float wanted = std::max(expected, confidence_.min_expected_returns);
   return std::min(seen, wanted) / std::max(seen, wanted);
 }
 

@@ -12,12 +12,6 @@ namespace fsai::perception {
 
 namespace {
 
-// Slopes are regularised on the same footing as the intercept over this length.
-constexpr float kPriorLengthM = 10.0F;
-
-// Least-squares passes over all points near the plane, in bands of 3, 2 and 1 refine_band_m.
-constexpr int kRefineIterations = 3;
-
 // A bound on the lowest-point grid, whatever the crop window.
 constexpr double kMaxGroundCells = 1.0e6;
 
@@ -44,8 +38,8 @@ struct PlaneNormalEquations {
   }
 
   // Solves with a pull of `weight` towards the flat plane z = 0.
-  GroundPlane solve(double weight) const {
-    const double s2 = static_cast<double>(kPriorLengthM * kPriorLengthM);
+  GroundPlane solve(double weight, double prior_length_m) const {
+    const double s2 = prior_length_m * prior_length_m;
     Eigen::Matrix3d m;
     m << n + weight, sx, sy, sx, sxx + weight * s2, sxy, sy, sxy, syy + weight * s2;
     const Eigen::Vector3d p = m.ldlt().solve(Eigen::Vector3d(sz, sxz, syz));
@@ -139,7 +133,7 @@ GroundEstimate GroundEstimator::fit_grid_plane() const {
       if (std::abs(c.z - plane.height(c.x, c.y)) <= tolerance) eq.add(c.x, c.y, c.z);
     }
     if (eq.count < static_cast<std::size_t>(config_.min_cells)) break;
-    plane = eq.solve(config_.prior_weight);
+    plane = eq.solve(config_.prior_weight, config_.prior_length_m);
     result.support = eq.count;
     result.from_prior = false;
   }
@@ -147,14 +141,14 @@ GroundEstimate GroundEstimator::fit_grid_plane() const {
   // A cell's lowest point sits below the mean ground by its noise, the more so the more points
   // the cell has (near cells more than far ones, which tilts the plane): refine on every point
   // near the plane, in bands narrowing to refine_band_m so that far ground rejoins the fit.
-  for (int it = 0; it < kRefineIterations; ++it) {
-    const float band = config_.refine_band_m * static_cast<float>(kRefineIterations - it);
+  for (int it = 0; it < config_.refine_iterations; ++it) {
+    const float band = config_.refine_band_m * static_cast<float>(config_.refine_iterations - it);
     PlaneNormalEquations eq;
     for (const PointXYZI& p : candidates_) {
       if (std::abs(p.z - plane.height(p.x, p.y)) <= band) eq.add(p.x, p.y, p.z);
     }
     if (eq.count < static_cast<std::size_t>(config_.min_cells)) break;
-    plane = eq.solve(config_.prior_weight);
+    plane = eq.solve(config_.prior_weight, config_.prior_length_m);
     result.support = eq.count;
   }
   result.plane = plane;

@@ -43,7 +43,9 @@ struct GroundConfig {
   float fine_tolerance_m = 0.05F;    // last robust-fit inlier band
   int iterations = 4;                // bands shrink geometrically from coarse to fine
   float refine_band_m = 0.04F;       // final least squares on every point this close
+  int refine_iterations = 3;         // in bands of n, n - 1, ..., 1 refine_band_m
   float prior_weight = 5.0F;         // pull towards flat ground z = 0, in cells' worth
+  float prior_length_m = 10.0F;      // slopes are pulled as an intercept over this length
   int min_cells = 6;                 // fewer ground cells: keep the flat prior
   float ransac_distance_m = 0.05F;
   int ransac_max_iterations = 200;
@@ -90,8 +92,9 @@ struct ConfidenceConfig {
   float shape_weight = 0.35F;      // distance of the points to the cone's surface
   float intensity_weight = 0.15F;  // only where the scan has intensity
   float shape_sigma_m = 0.04F;
-  float intensity_reference = 0.6F;  // this mean intensity or more scores 1
-  float min_confidence = 0.6F;       // below: not reported
+  float intensity_reference = 0.6F;   // this mean intensity or more scores 1
+  float min_expected_returns = 0.5F;  // floor of the expected count in the count score
+  float min_confidence = 0.6F;        // below: not reported
 };
 
 // Stage 6: multi-frame tracking in the odom frame.
@@ -105,6 +108,7 @@ struct TrackerConfig {
   float position_sigma_per_m = 0.004F;  // growth with range
   float process_sigma_m = 0.01F;        // per scan (cones get pushed)
   float min_expected_returns = 2.0F;    // a miss counts only where this many are expected
+  float confidence_smoothing = 0.3F;    // weight of each new detection's confidence
 };
 
 struct LidarDetectorConfig {

@@ -13,8 +13,6 @@ from sklearn.cluster import DBSCAN
 
 from fsai._core import perception as _core
 
-PRIOR_LENGTH_M = 10.0  # as in cpp/perception/ground.cpp
-
 
 def _crop(points: np.ndarray, base_T_lidar: np.ndarray, c: _core.CropConfig) -> np.ndarray:
     xyz = points[:, :3].astype(np.float64) @ base_T_lidar[:3, :3].T + base_T_lidar[:3, 3]
@@ -33,9 +31,10 @@ def _crop(points: np.ndarray, base_T_lidar: np.ndarray, c: _core.CropConfig) -> 
     return xyz[keep]
 
 
-def _solve_plane(xyz: np.ndarray, weight: float) -> np.ndarray:
+def _solve_plane(xyz: np.ndarray, g: _core.GroundConfig) -> np.ndarray:
     a = np.column_stack([np.ones(len(xyz)), xyz[:, 0], xyz[:, 1]])
-    lhs = a.T @ a + np.diag([weight, weight * PRIOR_LENGTH_M**2, weight * PRIOR_LENGTH_M**2])
+    w, s2 = g.prior_weight, g.prior_length_m**2
+    lhs = a.T @ a + np.diag([w, w * s2, w * s2])
     return np.linalg.solve(lhs, a.T @ xyz[:, 2])
 
 
@@ -66,12 +65,17 @@ def ground_plane(xyz: np.ndarray, g: _core.GroundConfig) -> np.ndarray:
         ]
         if len(inliers) < g.min_cells:
             break
-        plane = _solve_plane(inliers, g.prior_weight)
+        plane = _solve_plane(inliers, g)
         fitted = True
     if not fitted:
         return plane
-    near = cand[np.abs(cand[:, 2] - _height(plane, cand)) <= g.refine_band_m]
-    return _solve_plane(near, g.prior_weight) if len(near) >= g.min_cells else plane
+    for it in range(g.refine_iterations):
+        band = g.refine_band_m * (g.refine_iterations - it)
+        near = cand[np.abs(cand[:, 2] - _height(plane, cand)) <= band]
+        if len(near) < g.min_cells:
+            break
+        plane = _solve_plane(near, g)
+    return plane
 
 
 def _validate(

@@ -31,7 +31,9 @@ detector:
     fine_tolerance_m: 0.05
     iterations: 4
     refine_band_m: 0.04
+    refine_iterations: 3
     prior_weight: 5.0
+    prior_length_m: 10.0
     min_cells: 6
     ransac_distance_m: 0.05
     ransac_max_iterations: 200
@@ -60,6 +62,7 @@ detector:
     intensity_weight: 0.15
     shape_sigma_m: 0.04
     intensity_reference: 0.6
+    min_expected_returns: 0.5
     min_confidence: 0.6
   small_cone:
     base_width_m: 0.228
@@ -84,3 +87,4 @@ tracker:  # stage 6, in odom
   position_sigma_per_m: 0.004
   process_sigma_m: 0.01
   min_expected_returns: 2.0
+  confidence_smoothing: 0.3
