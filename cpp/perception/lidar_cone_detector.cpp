@@ -86,6 +86,7 @@ const std::vector<LidarCone>& LidarConeDetector::detect(const ScanView& scan,
   stats_ = DetectionStats{};
   stats_.input_points = scan.size();
   cones_.clear();
+  const Eigen::Vector3f sensor = base_T_lidar.topRightCorner<3, 1>();
 
   auto t = Clock::now();
   const CropCounts counts = crop_scan(scan, base_T_lidar, config_.crop, kept_);
@@ -98,8 +99,7 @@ const std::vector<LidarCone>& LidarConeDetector::detect(const ScanView& scan,
   t = Clock::now();
   stats_.ground = ground_estimator_.estimate(kept_);
   const GroundPlane& ground = stats_.ground.plane;
-  const Eigen::Vector2f sensor_xy(base_T_lidar(0, 3), base_T_lidar(1, 3));
-  stats_.sensor_height_m = base_T_lidar(2, 3) - ground.height(sensor_xy.x(), sensor_xy.y());
+  stats_.sensor_height_m = sensor.z() - ground.height(sensor.x(), sensor.y());
   split_bands(ground);
   column_index_.build(column_, config_.validation.column_radius_m);
   stats_.candidate_points = candidates_.size();
@@ -107,14 +107,13 @@ const std::vector<LidarCone>& LidarConeDetector::detect(const ScanView& scan,
   stats_.ground_ms = ms_since(t);
 
   t = Clock::now();
-  cluster_candidates(ground, base_T_lidar.topRightCorner<3, 1>());
+  cluster_candidates(ground, sensor);
   stats_.clusters = clusters_.size();
   stats_.cluster_ms = ms_since(t);
 
   t = Clock::now();
   const bool has_intensity = std::any_of(kept_.begin(), kept_.end(),
                                          [](const PointXYZI& p) { return p.intensity != 0.0F; });
-  const Eigen::Vector3f sensor = base_T_lidar.topRightCorner<3, 1>();
   const ScanContext scan_context{candidates_, column_index_, ground, sensor, has_intensity};
   for (std::size_t k = 0; k < clusters_.size(); ++k) {
     LidarCone cone;

@@ -69,7 +69,9 @@ def make_scans(n: int, seed: int, base_T_lidar: np.ndarray, min_height_m: float)
     return scans
 
 
-def _evaluate(scan: BenchScan, xy: np.ndarray, ranges: np.ndarray, returns: np.ndarray):
+def _evaluate(
+    scan: BenchScan, xy: np.ndarray, ranges: np.ndarray, returns: np.ndarray
+) -> DetectionMetrics:
     return evaluate_detections(
         xy, scan.truth_xy, scan.truth_range, bands=BANDS, gate_m=0.5,
         truth_returns=returns, min_returns=3, detected_range_m=ranges,
@@ -80,7 +82,10 @@ def _cone_xy(cones: np.ndarray) -> np.ndarray:
     return np.column_stack([cones["x"], cones["y"]]).astype(np.float64)
 
 
-def _time_cpp(detector, scans: list[BenchScan], base_T_lidar: np.ndarray, repeat: int):
+def _time_cpp(
+    detector: _core.LidarConeDetector, scans: list[BenchScan], base_T_lidar: np.ndarray, repeat: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Wall time of each call through the binding, and the core's own total, in ms."""
     wall, core = [], []
     for scan in scans:
         detector.detect(scan.points, base_T_lidar)  # warm
@@ -92,9 +97,14 @@ def _time_cpp(detector, scans: list[BenchScan], base_T_lidar: np.ndarray, repeat
     return np.array(wall), np.array(core)
 
 
-def _quality(detector, scans: list[BenchScan], base_T_lidar: np.ndarray):
-    body, allr, stage = [], [], {"ground_ms": [], "cluster_ms": []}
-    ground_err = []
+def _quality(
+    detector: _core.LidarConeDetector, scans: list[BenchScan], base_T_lidar: np.ndarray
+) -> tuple[DetectionMetrics, DetectionMetrics, dict[str, list[float]], np.ndarray]:
+    """Metrics by body returns and by all returns, stage times, ground errors at the cones."""
+    body: list[DetectionMetrics] = []
+    allr: list[DetectionMetrics] = []
+    stage: dict[str, list[float]] = {"ground_ms": [], "cluster_ms": []}
+    ground_err: list[float] = []
     for scan in scans:
         cones = detector.detect(scan.points, base_T_lidar)
         xy, ranges = _cone_xy(cones), cones["range"].astype(np.float64)
@@ -110,11 +120,9 @@ def _quality(detector, scans: list[BenchScan], base_T_lidar: np.ndarray):
     return accumulate(body), accumulate(allr), stage, np.array(ground_err)
 
 
-def _variant(settings, ground: str | None = None, cluster: str | None = None):
-    cfg = settings.detector
-    variant = _core.LidarDetectorConfig()
-    for name in ("sensor", "crop", "ground", "candidates", "cluster", "validation", "confidence"):
-        setattr(variant, name, getattr(cfg, name))
+def _variant(ground: str | None = None, cluster: str | None = None) -> _core.LidarConeDetector:
+    """A detector with the packaged settings but for one stage's method."""
+    variant = load_lidar_settings().detector
     if ground is not None:
         variant.ground.method = _core.GroundMethod.__members__[ground.upper()]
     if cluster is not None:
@@ -176,7 +184,7 @@ def run(n_scans: int = 20, repeat: int = 5, seed: int = 7) -> dict[str, object]:
         result[f"position_error_median_{key}_m"] = value
     result["ground_error_median_m"] = float(np.median(ground_err))
     result.update(_baseline_keys(base))
-    result.update(_variants(settings, scans, mount))
+    result.update(_variants(scans, mount))
     for name, cone in (("small", settings.detector.small_cone),
                        ("large", settings.detector.large_cone)):  # fmt: skip
         bands = sim.cone_blind_bands(
@@ -195,17 +203,17 @@ def _baseline_keys(base: DetectionMetrics) -> dict[str, object]:
     return out
 
 
-def _variants(settings, scans: list[BenchScan], mount: np.ndarray) -> dict[str, object]:
+def _variants(scans: list[BenchScan], mount: np.ndarray) -> dict[str, object]:
     """Each ground method and each clustering method on the same scans: time and quality."""
     out: dict[str, object] = {}
     for method in ("grid_plane", "ransac_plane", "lowest_flat"):
-        body, _, stage, err = _quality(_variant(settings, ground=method), scans, mount)
+        body, _, stage, err = _quality(_variant(ground=method), scans, mount)
         out[f"ground_{method}_ms"] = float(np.median(stage["ground_ms"]))
         out[f"ground_{method}_error_median_m"] = float(np.median(err))
         out[f"ground_{method}_error_p95_m"] = float(np.percentile(err, 95))
         out[f"ground_{method}_recall_min3"] = body.recall_min_returns
     for method in ("grid_euclidean", "dbscan", "pcl_euclidean"):
-        body, _, stage, _ = _quality(_variant(settings, cluster=method), scans, mount)
+        body, _, stage, _ = _quality(_variant(cluster=method), scans, mount)
         out[f"cluster_{method}_ms"] = float(np.median(stage["cluster_ms"]))
         out[f"cluster_{method}_recall_min3"] = body.recall_min_returns
         out[f"cluster_{method}_precision"] = body.precision
