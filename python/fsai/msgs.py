@@ -46,3 +46,67 @@ class TrackedConeArray:
 
     def __len__(self) -> int:
         return len(self.tracks)
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """One IMU sample in `frame_id` (imu_link): specific force (gravity included, m/s^2) and
+    angular rate (rad/s), as a real IMU measures them."""
+
+    stamp: float
+    frame_id: str
+    linear_acceleration: np.ndarray  # (3,)
+    angular_velocity: np.ndarray  # (3,)
+
+
+@dataclass(frozen=True)
+class GnssFix:
+    """One GNSS fix of the antenna (gnss_link): WGS84 latitude and longitude (deg), altitude
+    (m, ellipsoidal), fix status and the receiver's own 1-sigma horizontal accuracy (m)."""
+
+    stamp: float
+    frame_id: str
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    fix: bool
+    horizontal_sigma_m: float
+    course_rad: float = float("nan")  # over ground, ENU: 0 east, counter-clockwise
+    speed_mps: float = float("nan")
+
+
+@dataclass(frozen=True)
+class WheelSpeeds:
+    """What the VCU reports of the wheels and steering (VCU2AI_Speeds, _Wheel_counts, _Steer)."""
+
+    stamp: float
+    frame_id: str
+    rpm: np.ndarray  # (4,) FL, FR, RL, RR
+    pulse_counts: np.ndarray  # (4,) uint16, wrapping
+    steering_angle_rad: float  # positive left (ISO 8855)
+
+
+@dataclass(frozen=True)
+class StereoImages:
+    """A rectified stereo pair (H, W, 3) uint8 RGB from camera_left and camera_right."""
+
+    stamp: float
+    frame_id: str  # camera_left's optical frame
+    left: np.ndarray
+    right: np.ndarray
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose with its velocity in the body frame, e.g. odom -> base_link."""
+
+    stamp: float
+    frame_id: str  # the parent frame
+    child_frame_id: str
+    x: float
+    y: float
+    yaw: float
+    vx: float = 0.0
+    vy: float = 0.0
+    yaw_rate: float = 0.0
+    covariance: np.ndarray | None = None  # (6, 6) over x, y, yaw, vx, vy, yaw_rate, if known
