@@ -9,6 +9,7 @@ core. Quality: recall by range band, precision and position error against the ex
 
 from __future__ import annotations
 
+import argparse
 import os
 import struct
 import time
@@ -220,14 +221,6 @@ def _variants(scans: list[BenchScan], mount: np.ndarray) -> dict[str, object]:
     return out
 
 
-def print_table(result: dict[str, object]) -> None:
-    """The result as a two-column table."""
-    width = max(len(k) for k in result)
-    for key, value in result.items():
-        text = f"{value:.4g}" if isinstance(value, float) else str(value)
-        print(f"  {key:<{width}}  {text}")
-
-
 def dump_scans(path: Path, n: int, seed: int = 7) -> None:
     """Writes scans for fsai_lidar_replay: per scan a uint32 N, 16 float32 (the mount), N x 4."""
     settings = load_lidar_settings()
@@ -239,3 +232,22 @@ def dump_scans(path: Path, n: int, seed: int = 7) -> None:
             f.write(struct.pack("<I", scan.points.shape[0]))
             f.write(mount.astype("<f4").tobytes())
             f.write(np.ascontiguousarray(scan.points, dtype="<f4").tobytes())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `python -m fsai.bench lidar`."""
+    parser.add_argument("--scans", type=int, default=20, help="scans, each its own scene")
+    parser.add_argument("--repeat", type=int, default=5, help="timed C++ runs per scan")
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--dump-scans", type=Path, help="only write scans for fsai_lidar_replay")
+
+
+def run_from_args(args: argparse.Namespace) -> dict[str, object] | None:
+    """Runs the benchmark (or only dumps scans) as the command line asks."""
+    if args.scans < 1 or args.repeat < 1:
+        raise SystemExit("--scans and --repeat must be at least 1")
+    if args.dump_scans is not None:
+        dump_scans(args.dump_scans, args.scans, args.seed)
+        print(f"wrote {args.scans} scans to {args.dump_scans}")
+        return None
+    return run(n_scans=args.scans, repeat=args.repeat, seed=args.seed)
