@@ -54,3 +54,148 @@ class Track:
 
     def colours(self) -> list[str]:
         return [c.colour for c in self.cones]
+
+
+# --- Geometry helpers shared by the referee and the track validator --------------------------
+
+
+@dataclass(frozen=True)
+class TimingLine:
+    """A timing line: its left and right ends (m) and the unit normal in the driving direction."""
+
+    left: np.ndarray
+    right: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def centre(self) -> np.ndarray:
+        return 0.5 * (self.left + self.right)
+
+    @property
+    def half_length_m(self) -> float:
+        return 0.5 * float(np.linalg.norm(self.left - self.right))
+
+    def to_line_frame(self, xy: np.ndarray) -> np.ndarray:
+        """Points (..., 2) as (s along the normal, l along the line to the left) from its centre."""
+        d = np.asarray(xy, dtype=np.float64) - self.centre
+        lateral = np.array([-self.normal[1], self.normal[0]])
+        return np.stack([d @ self.normal, d @ lateral], axis=-1)
+
+
+def start_heading(track: Track) -> np.ndarray:
+    """Unit vector of the car's start yaw."""
+    return np.array([np.cos(track.car_start.yaw), np.sin(track.car_start.yaw)])
+
+
+def timing_lines(
+    track: Track, cluster_gap_m: float = 6.0, default_half_length_m: float = 3.0
+) -> list[TimingLine]:
+    """The timing lines of a track, nearest the start first along the start heading.
+
+    Big orange cones are grouped into lines by their distance along the start heading (a gap over
+    ``cluster_gap_m`` starts a new line); each line joins the mean of its left cones and the mean
+    of its right cones (left/right of the start heading). Without big orange cones, one line
+    perpendicular to the start heading through ``car_start``.
+    """
+    start = np.array([track.car_start.x, track.car_start.y])
+    heading = start_heading(track)
+    lateral = np.array([-heading[1], heading[0]])
+    big = track.xy("big_orange")
+    if len(big) == 0:
+        half = default_half_length_m * lateral
+        return [TimingLine(start + half, start - half, heading)]
+    s = (big - start) @ heading
+    order = np.argsort(s)
+    groups: list[list[int]] = [[int(order[0])]]
+    for i in order[1:]:
+        if s[i] - s[groups[-1][-1]] > cluster_gap_m:
+            groups.append([])
+        groups[-1].append(int(i))
+    lines = []
+    for g in groups:
+        pts = big[g]
+        side = (pts - start) @ lateral
+        if len(pts) < 2:
+            continue
+        ranked = np.sort(side)
+        split = ranked[int(np.argmax(np.diff(ranked)))]  # the widest lateral gap splits the sides
+        left, right = pts[side > split].mean(axis=0), pts[side <= split].mean(axis=0)
+        along = left - right
+        normal = np.array([along[1], -along[0]]) / np.linalg.norm(along)
+        if normal @ heading < 0:
+            normal = -normal
+        lines.append(TimingLine(left, right, normal))
+    return lines
+
+
+def chain_cones(
+    points: np.ndarray,
+    start_xy: np.ndarray,
+    heading: np.ndarray,
+    max_gap_m: float = 12.0,
+    turn_weight: float = 2.0,
+) -> np.ndarray:
+    """Order cones along a boundary by nearest-neighbour chaining from the one nearest the start.
+
+    Each step takes the unvisited cone of least ``distance * (1 + turn_weight * (1 - cos turn))``,
+    where ``turn`` is the angle from the previous step's direction (the start heading at first),
+    so the chain follows the boundary rather than jumping across a hairpin. It stops when the
+    next cone is farther than ``max_gap_m``. Returns the indices into ``points`` in order.
+    """
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    visited = np.zeros(n, dtype=bool)
+    current = int(np.argmin(np.linalg.norm(points - start_xy, axis=1)))
+    order = [current]
+    visited[current] = True
+    direction = np.asarray(heading, dtype=np.float64)
+    while not visited.all():
+        d = points - points[current]
+        dist = np.linalg.norm(d, axis=1)
+        cos_turn = (d @ direction) / np.maximum(dist, 1e-9)
+        cost = dist * (1.0 + turn_weight * (1.0 - cos_turn))
+        cost[visited] = np.inf
+        nxt = int(np.argmin(cost))
+        if dist[nxt] > max_gap_m:
+            break
+        if dist[nxt] > 1e-6:  # a duplicate cone (fssim has some) keeps the direction
+            direction = d[nxt] / dist[nxt]
+        visited[nxt] = True
+        order.append(nxt)
+        current = nxt
+    return np.array(order, dtype=int)
+
+
+def boundaries(track: Track, max_gap_m: float = 12.0) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right boundary polylines (N, 2), (M, 2), ordered in the driving direction.
+
+    Left: blue cones plus the big orange cones left of the start heading; right: yellow plus
+    the big orange on the right. Chained by :func:`chain_cones` from the start; a cone
+    duplicated in the file (within 1 cm) appears once.
+    """
+    start = np.array([track.car_start.x, track.car_start.y])
+    heading = start_heading(track)
+    lateral = np.array([-heading[1], heading[0]])
+    big = track.xy("big_orange")
+    big_left = big[(big - start) @ lateral > 0]
+    big_right = big[(big - start) @ lateral <= 0]
+    sides = []
+    for colour, extra in (("blue", big_left), ("yellow", big_right)):
+        pts = np.vstack([track.xy(colour), extra])
+        chain = pts[chain_cones(pts, start, heading, max_gap_m)]
+        gaps = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+        sides.append(chain[np.r_[True, gaps > 0.01]])  # a duplicated cone once
+    return sides[0], sides[1]
+
+
+def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even-odd test: which of ``points`` (N, 2) lie inside the closed ``polygon`` (M, 2)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    a = np.asarray(polygon, dtype=np.float64)
+    b = np.roll(a, -1, axis=0)
+    px, py = pts[:, :1], pts[:, 1:]
+    straddle = (a[:, 1] > py) != (b[:, 1] > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[:, 0] + (py - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return (straddle & (px < x_cross)).sum(axis=1) % 2 == 1
