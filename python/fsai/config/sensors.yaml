@@ -1,0 +1,136 @@
+# The simulated world and its sensors (fsai.sim.sensor_config). Every value here is also the
+# default of the dataclass of the same name; unknown keys are errors. Frames: base_link is the
+# rear-axle centre on the ground, x forward, y left, z up; mounts are xyz_m and rpy_deg
+# (roll, pitch, yaw; R = Rz Ry Rx) of the sensor frame in base_link.
+
+world:
+  time_step_s: 0.004166666666666667  # 1/240 s, pybullet's default and stable for 0.7 kg cones
+  gravity_mps2: 9.81
+  ground_half_size_m: 500.0  # a flat static box whose top is z = 0
+  ground_friction: 0.8  # dry asphalt against rubber
+  ground_rgb: [0.33, 0.33, 0.34]
+  # Cone masses: the figures this project's brief gives for the FS small (228 x 228 x 325 mm)
+  # and large (285 x 285 x 505 mm) cones; no public datasheet was found to confirm them:
+  # check against the supplier's sheet before relying on knock-over dynamics.
+  small_cone_mass_kg: 0.7
+  large_cone_mass_kg: 1.5
+  cone_com_height_fraction: 0.25  # hollow body on a heavy base plate: low centre of mass
+  cone_lateral_friction: 0.6
+  cone_rolling_friction: 0.001
+  cone_restitution: 0.05
+  cone_mesh_segments: 24  # sides of the body's polygon: <= 0.9 mm off the true circle
+  cone_texture_rows: 128  # vertical resolution of the stripe texture
+  colours:  # linear RGB 0..1; FS rules: blue/white, yellow/black, orange/white stripes
+    blue: {body_rgb: [0.05, 0.20, 0.75], stripe_rgb: [0.95, 0.95, 0.95]}
+    yellow: {body_rgb: [0.95, 0.80, 0.05], stripe_rgb: [0.05, 0.05, 0.05]}
+    orange: {body_rgb: [0.95, 0.40, 0.05], stripe_rgb: [0.95, 0.95, 0.95]}
+    big_orange: {body_rgb: [0.95, 0.40, 0.05], stripe_rgb: [0.95, 0.95, 0.95]}
+    unknown: {body_rgb: [0.50, 0.50, 0.50], stripe_rgb: [0.80, 0.80, 0.80]}
+  car:  # ADS-DV: 2.815 m long, 1.43 m wide; one box, driven kinematically, pushes cones
+    length_m: 2.815
+    width_m: 1.43
+    height_m: 0.45  # top at 0.5 m: 0.3 m below the LiDAR, as the synthetic LiDAR's ego box
+    ground_clearance_m: 0.05
+    rear_x_m: -0.5  # rear face behind the rear axle; the nose is at 2.315 m
+    mass_kg: 300.0  # heavy against a cone, so contacts push cones and barely move the car
+    rgb: [0.15, 0.15, 0.18]
+    # the box stands for the whole car's volume (LiDAR returns, cone contacts); drawn, it
+    # would fill the camera's lowest rows where the real, narrow nose does not: hidden
+    visible: false
+
+lidar:  # Robosense Helios 16P
+  # FS-AI teams mount the LiDAR on a bracket above the ADS-DV's nose, ahead of the front
+  # wheels: nothing of the car blocks the forward view and the cones beside the car stay in
+  # sight. 1.2 m ahead of the rear axle and 0.8 m high, level (as python/fsai/config/lidar.yaml).
+  # The height sets which ranges the rings can see: the lowest ring (-15 deg) meets the ground
+  # at 3.0 m; on flat ground no ring crosses a small cone's body (0.05..0.325 m) at 8.6..9.1 m
+  # or at 14.3..27.2 m, nor a large cone's at 14.3..16.9 m (synthetic_lidar.cone_blind_bands).
+  mount:
+    xyz_m: [1.2, 0.0, 0.8]
+    rpy_deg: [0.0, 0.0, 0.0]
+  rate_hz: 10.0
+  channels: 16
+  elevation_min_deg: -15.0
+  elevation_max_deg: 15.0
+  azimuth_step_deg: 0.2  # 1800 columns at 10 Hz: 28,800 rays a scan
+  min_range_m: 0.2
+  max_range_m: 150.0
+  range_noise_std_m: 0.02  # Helios 16P datasheet: +-2 cm typical
+  dropout_prob: 0.005  # per ray, a return lost (dark or specular surfaces, rain)
+  bound_margin_m: 0.05  # fast scan: padding of each body's bounding sphere
+  ray_batch_max: 16000  # pybullet's rayTestBatch limit per call
+  ray_threads: 0  # rayTestBatch threads: 0 lets Bullet use every core
+  intensity:  # uniform ranges, 0..1
+    ground: [0.05, 0.15]
+    car: [0.2, 0.4]
+    cone: [0.25, 0.35]
+    stripe: [0.7, 0.9]  # the stripes are retro-reflective
+    other: [0.2, 0.4]
+
+camera:  # Stereolabs ZED2i
+  # FS-AI teams mount the stereo camera high on the ADS-DV's main roll hoop, looking forward
+  # over the nose: the height (1.2 m) shows the cones of the next corner above the nearer ones
+  # and keeps the nose in the lowest rows only. mount is camera_left's body frame (x forward);
+  # y = +0.06 m puts the 0.12 m baseline's centre on the car's centreline.
+  mount:
+    xyz_m: [0.7, 0.06, 1.2]
+    rpy_deg: [0.0, 0.0, 0.0]
+  rate_hz: 15.0
+  baseline_m: 0.12
+  width_px: 640
+  height_px: 360
+  hfov_deg: 110.0  # ZED2i: 110 deg (H) x 70 deg (V) at 16:9; square pixels give 77 deg (V)
+  near_m: 0.1
+  far_m: 100.0
+  shadows: false  # TinyRenderer shadows cost a second render pass
+  noise_field_pad_px: 64  # sensor noise: random windows of one (H + pad, W + pad) field
+
+lighting:  # presets, chosen per run; sun direction in the track frame
+  noon:
+    sun_azimuth_deg: 0.0
+    sun_elevation_deg: 60.0
+    ambient: 0.6
+    diffuse: 0.4
+    specular: 0.05
+    exposure: 1.0
+    contrast: 1.0
+    gamma: 1.0
+    noise_std: 0.01
+    glare_strength: 0.0
+    glare_width_deg: 20.0
+    visibility_m: 10000.0
+    haze_rgb: [0.8, 0.8, 0.82]
+    sky_top_rgb: [0.35, 0.55, 0.9]
+    sky_horizon_rgb: [0.75, 0.85, 0.95]
+  low_sun:
+    sun_azimuth_deg: 20.0
+    sun_elevation_deg: 8.0
+    ambient: 0.45
+    diffuse: 0.55
+    specular: 0.05
+    exposure: 0.8
+    contrast: 0.85
+    gamma: 1.1
+    noise_std: 0.015
+    glare_strength: 0.5
+    glare_width_deg: 15.0
+    visibility_m: 400.0
+    haze_rgb: [0.9, 0.8, 0.65]
+    sky_top_rgb: [0.45, 0.55, 0.75]
+    sky_horizon_rgb: [0.95, 0.8, 0.6]
+  dusk:
+    sun_azimuth_deg: 180.0
+    sun_elevation_deg: 2.0
+    ambient: 0.35
+    diffuse: 0.2
+    specular: 0.05
+    exposure: 0.45
+    contrast: 0.8
+    gamma: 1.2
+    noise_std: 0.04
+    glare_strength: 0.0
+    glare_width_deg: 20.0
+    visibility_m: 150.0
+    haze_rgb: [0.3, 0.3, 0.38]
+    sky_top_rgb: [0.1, 0.12, 0.25]
+    sky_horizon_rgb: [0.4, 0.3, 0.35]

@@ -1,0 +1,328 @@
+"""Typed settings of the simulated world and its sensors, read from config/sensors.yaml.
+
+Every section is a frozen dataclass whose defaults equal the packaged YAML; a YAML file names
+the values to change. Unknown keys, wrong types and non-finite numbers are errors that name
+the key (``fsai.config.ConfigError``), so a typo never passes silently.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fsai.config import ConfigError, default_path, load_yaml
+from fsai.sim.synthetic_lidar import LidarModel, mount_transform
+
+# Optical frame (z forward, x right, y down) expressed in the camera's body frame (x forward,
+# y left, z up): the columns are the optical x, y and z axes.
+BODY_R_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class Mount:
+    """A sensor's pose in base_link: translation (m) and roll, pitch, yaw (deg, R = Rz Ry Rx)."""
+
+    xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def matrix(self) -> np.ndarray:
+        """The 4x4 transform base_T_sensor (maps sensor-frame points into base_link)."""
+        roll, pitch, yaw = np.deg2rad(self.rpy_deg)
+        return mount_transform(*self.xyz_m, roll=roll, pitch=pitch, yaw=yaw)
+
+
+@dataclass(frozen=True)
+class ConeColour:
+    """Body and stripe colour (linear RGB, 0..1) of one cone colour word."""
+
+    body_rgb: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    stripe_rgb: tuple[float, float, float] = (0.8, 0.8, 0.8)
+
+
+def _default_colours() -> dict[str, ConeColour]:
+    return {
+        "blue": ConeColour((0.05, 0.20, 0.75), (0.95, 0.95, 0.95)),
+        "yellow": ConeColour((0.95, 0.80, 0.05), (0.05, 0.05, 0.05)),
+        "orange": ConeColour((0.95, 0.40, 0.05), (0.95, 0.95, 0.95)),
+        "big_orange": ConeColour((0.95, 0.40, 0.05), (0.95, 0.95, 0.95)),
+        "unknown": ConeColour((0.50, 0.50, 0.50), (0.80, 0.80, 0.80)),
+    }
+
+
+@dataclass(frozen=True)
+class CarBodyConfig:
+    """The car's body as one box in base_link (rear-axle centre on the ground)."""
+
+    length_m: float = 2.815
+    width_m: float = 1.43
+    height_m: float = 0.45
+    ground_clearance_m: float = 0.05
+    rear_x_m: float = -0.5  # x of the body's rear face in base_link
+    mass_kg: float = 300.0
+    rgb: tuple[float, float, float] = (0.15, 0.15, 0.18)
+    visible: bool = False
+
+    @property
+    def centre_in_base(self) -> tuple[float, float, float]:
+        """Centre of the box in base_link (m)."""
+        return (
+            self.rear_x_m + self.length_m / 2.0,
+            0.0,
+            self.ground_clearance_m + self.height_m / 2.0,
+        )
+
+    @property
+    def half_extents_m(self) -> tuple[float, float, float]:
+        return (self.length_m / 2.0, self.width_m / 2.0, self.height_m / 2.0)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Physics and bodies of the pybullet world."""
+
+    time_step_s: float = 1.0 / 240.0
+    gravity_mps2: float = 9.81
+    ground_half_size_m: float = 500.0
+    ground_friction: float = 0.8
+    ground_rgb: tuple[float, float, float] = (0.33, 0.33, 0.34)
+    small_cone_mass_kg: float = 0.7
+    large_cone_mass_kg: float = 1.5
+    cone_com_height_fraction: float = 0.25
+    cone_lateral_friction: float = 0.6
+    cone_rolling_friction: float = 0.001
+    cone_restitution: float = 0.05
+    cone_mesh_segments: int = 24
+    cone_texture_rows: int = 128
+    colours: dict[str, ConeColour] = field(default_factory=_default_colours)
+    car: CarBodyConfig = field(default_factory=CarBodyConfig)
+
+
+@dataclass(frozen=True)
+class IntensityConfig:
+    """Uniform intensity ranges (0..1) of the LiDAR returns by surface."""
+
+    ground: tuple[float, float] = (0.05, 0.15)
+    car: tuple[float, float] = (0.2, 0.4)
+    cone: tuple[float, float] = (0.25, 0.35)
+    stripe: tuple[float, float] = (0.7, 0.9)
+    other: tuple[float, float] = (0.2, 0.4)
+
+
+@dataclass(frozen=True)
+class LidarSensorConfig:
+    """The Robosense Helios 16P-like LiDAR: rings, noise, dropouts and the fast-scan margins."""
+
+    mount: Mount = field(default_factory=lambda: Mount((1.2, 0.0, 0.8)))
+    rate_hz: float = 10.0
+    channels: int = 16
+    elevation_min_deg: float = -15.0
+    elevation_max_deg: float = 15.0
+    azimuth_step_deg: float = 0.2
+    min_range_m: float = 0.2
+    max_range_m: float = 150.0
+    range_noise_std_m: float = 0.02
+    dropout_prob: float = 0.005
+    bound_margin_m: float = 0.05
+    ray_batch_max: int = 16000
+    ray_threads: int = 0
+    intensity: IntensityConfig = field(default_factory=IntensityConfig)
+
+    def model(self) -> LidarModel:
+        """The ring geometry as the synthetic LiDAR's LidarModel."""
+        return LidarModel(
+            channels=self.channels,
+            elevation_min_deg=self.elevation_min_deg,
+            elevation_max_deg=self.elevation_max_deg,
+            azimuth_step_deg=self.azimuth_step_deg,
+            max_range_m=self.max_range_m,
+            min_range_m=self.min_range_m,
+            range_noise_std_m=self.range_noise_std_m,
+            dropout_prob=self.dropout_prob,
+        )
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The ZED2i-like stereo camera. ``mount`` is camera_left's body frame (x forward, y left,
+    z up) in base_link; its optical frame (z forward, x right, y down) follows by a fixed
+    rotation. camera_right sits ``baseline_m`` to the right, with the same orientation."""
+
+    mount: Mount = field(default_factory=lambda: Mount((0.7, 0.06, 1.2)))
+    rate_hz: float = 15.0
+    baseline_m: float = 0.12
+    width_px: int = 640
+    height_px: int = 360
+    hfov_deg: float = 110.0
+    near_m: float = 0.1
+    far_m: float = 100.0
+    shadows: bool = False
+    noise_field_pad_px: int = 64
+
+    @property
+    def optical_mount(self) -> np.ndarray:
+        """The 4x4 pose of camera_left's optical frame in base_link."""
+        transform = self.mount.matrix()
+        transform[:3, :3] = transform[:3, :3] @ BODY_R_OPTICAL
+        return transform
+
+
+@dataclass(frozen=True)
+class LightingPreset:
+    """How a camera sees one lighting: the renderer's light and the post-processing."""
+
+    sun_azimuth_deg: float = 0.0  # in the track frame, counter-clockwise from +x
+    sun_elevation_deg: float = 60.0
+    ambient: float = 0.6
+    diffuse: float = 0.4
+    specular: float = 0.05
+    exposure: float = 1.0  # gain on the linear image
+    contrast: float = 1.0  # about mid-grey
+    gamma: float = 1.0  # output = input ** (1 / gamma)
+    noise_std: float = 0.01  # Gaussian sensor noise, fraction of full scale
+    glare_strength: float = 0.0  # peak added brightness at the sun's direction
+    glare_width_deg: float = 20.0
+    visibility_m: float = 1.0e4  # fog: contrast falls to 1/e at this distance
+    haze_rgb: tuple[float, float, float] = (0.8, 0.8, 0.82)
+    sky_top_rgb: tuple[float, float, float] = (0.35, 0.55, 0.9)
+    sky_horizon_rgb: tuple[float, float, float] = (0.75, 0.85, 0.95)
+
+
+def _default_lighting() -> dict[str, LightingPreset]:
+    return {
+        "noon": LightingPreset(),
+        "low_sun": LightingPreset(
+            sun_azimuth_deg=20.0,
+            sun_elevation_deg=8.0,
+            ambient=0.45,
+            diffuse=0.55,
+            exposure=0.8,
+            contrast=0.85,
+            gamma=1.1,
+            noise_std=0.015,
+            glare_strength=0.5,
+            glare_width_deg=15.0,
+            visibility_m=400.0,
+            haze_rgb=(0.9, 0.8, 0.65),
+            sky_top_rgb=(0.45, 0.55, 0.75),
+            sky_horizon_rgb=(0.95, 0.8, 0.6),
+        ),
+        "dusk": LightingPreset(
+            sun_azimuth_deg=180.0,
+            sun_elevation_deg=2.0,
+            ambient=0.35,
+            diffuse=0.2,
+            exposure=0.45,
+            contrast=0.8,
+            gamma=1.2,
+            noise_std=0.04,
+            visibility_m=150.0,
+            haze_rgb=(0.3, 0.3, 0.38),
+            sky_top_rgb=(0.1, 0.12, 0.25),
+            sky_horizon_rgb=(0.4, 0.3, 0.35),
+        ),
+    }
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    """Everything in sensors.yaml."""
+
+    world: WorldConfig = field(default_factory=WorldConfig)
+    lidar: LidarSensorConfig = field(default_factory=LidarSensorConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    lighting: dict[str, LightingPreset] = field(default_factory=_default_lighting)
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------------------------
+
+
+def _number(value: object, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: must be finite, got {value!r}")
+    return float(value)
+
+
+def _build(tp: Any, value: object, where: str) -> Any:
+    """Convert a YAML value to the annotated type ``tp`` (dataclass, dict, tuple, scalar)."""
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return _build_dataclass(tp, value, where)
+    if origin is dict:
+        _, value_tp = typing.get_args(tp)
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+        return {str(k): _build(value_tp, v, f"{where}.{k}") for k, v in value.items()}
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list | tuple) or len(value) != len(args):
+            raise ConfigError(f"{where}: expected a list of {len(args)} numbers, got {value!r}")
+        return tuple(
+            _build(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True))
+        )
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        return _number(value, where)
+    raise ConfigError(f"{where}: unsupported type {tp!r}")
+
+
+def _build_dataclass(cls: Any, value: object, where: str, base: Any = None) -> Any:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    changes: dict[str, Any] = {}
+    for key, item in value.items():
+        if key not in names:
+            raise ConfigError(f"{where}.{key}: unknown parameter")
+        current = getattr(base, key) if base is not None else None
+        tp = hints[key]
+        if dataclasses.is_dataclass(tp) and current is not None:
+            changes[key] = _build_dataclass(tp, item, f"{where}.{key}", current)
+        elif typing.get_origin(tp) is dict and isinstance(current, dict):
+            # named presets: a listed name replaces or updates the packaged one
+            _, value_tp = typing.get_args(tp)
+            if not isinstance(item, dict):
+                raise ConfigError(f"{where}.{key}: expected a mapping, got {item!r}")
+            merged = dict(current)
+            for name, sub in item.items():
+                merged[str(name)] = _build_dataclass(
+                    value_tp, sub, f"{where}.{key}.{name}", current.get(name, value_tp())
+                )
+            changes[key] = merged
+        else:
+            changes[key] = _build(tp, item, f"{where}.{key}")
+    return dataclasses.replace(base if base is not None else cls(), **changes)
+
+
+def sensors_from_mapping(mapping: dict[str, Any], where: str = "sensors") -> SensorsConfig:
+    """Build the settings from a nested mapping applied onto the defaults."""
+    return _build_dataclass(SensorsConfig, mapping, where, SensorsConfig())
+
+
+def load_sensors_config(path: str | Path | None = None) -> SensorsConfig:
+    """Read sensors.yaml (the packaged one when ``path`` is None) onto the defaults.
+
+    Raises
+    ------
+    fsai.config.ConfigError
+        For a missing file, bad YAML, an unknown key, a wrong type or a non-finite number.
+    """
+    path = default_path("sensors.yaml") if path is None else Path(path)
+    return sensors_from_mapping(load_yaml(path), str(path))
