@@ -178,6 +178,8 @@ class World:
         p.setTimeStep(cfg.time_step_s, physicsClientId=cid)
         self.ground_id = self._make_ground()
         self._cone_ids = self._make_cones()
+        self._cached_states: np.ndarray | None = None  # for cone_states_near
+        self._cones_moving = np.zeros(len(self._cone_ids), dtype=bool)
         self.car_id = self._make_car()
         start = track.car_start
         self.set_car_pose(start.x, start.y, start.yaw)
@@ -272,6 +274,8 @@ class World:
                 lateralFriction=cfg.cone_lateral_friction,
                 rollingFriction=cfg.cone_rolling_friction,
                 restitution=cfg.cone_restitution,
+                # a cone at rest sleeps: Bullet skips it until the car (or a cone) wakes it
+                activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING | p.ACTIVATION_STATE_SLEEP,
                 physicsClientId=cid,
             )
             self._com_height[k] = com_z
@@ -372,6 +376,33 @@ class World:
         origins, rots = self.cone_poses()
         tilt = np.arccos(np.clip(rots[:, 2, 2], -1.0, 1.0))
         return np.column_stack([origins, tilt])
+
+    def cone_states_near(self, xy: tuple[float, float], radius_m: float) -> np.ndarray:
+        """The same as cone_states(), querying pybullet only for the cones that can have moved.
+
+        A cone can move only when something touches it: the car (cones within `radius_m` of
+        `xy`), or a cone that is itself moving (cones within 1 m of one that moved since the
+        last call). The others keep their last state. Exact as long as `radius_m` covers the
+        car's reach between two calls.
+        """
+        if self._cached_states is None:
+            self._cached_states = self.cone_states()
+            return self._cached_states.copy()
+        states = self._cached_states
+        near = np.hypot(states[:, 0] - xy[0], states[:, 1] - xy[1]) <= radius_m
+        for k in np.flatnonzero(self._cones_moving):
+            near |= np.hypot(states[:, 0] - states[k, 0], states[:, 1] - states[k, 1]) <= 1.0
+        cid = self.client
+        moving = np.zeros(len(states), dtype=bool)
+        for k in np.flatnonzero(near):
+            pos, quat = p.getBasePositionAndOrientation(self._cone_ids[k], physicsClientId=cid)
+            rot = np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+            origin = np.asarray(pos) - rot[:, 2] * self._com_height[k]
+            new = np.array([*origin, math.acos(min(1.0, max(-1.0, rot[2, 2])))])
+            moving[k] = np.max(np.abs(new - states[k])) > 1e-4
+            states[k] = new
+        self._cones_moving = moving
+        return states.copy()
 
     def car_box(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The car body's centre (3,), rotation (3, 3) and half extents (3,), from pybullet."""

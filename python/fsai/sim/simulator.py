@@ -1,0 +1,237 @@
+"""The simulator: the ADS-DV on a track in pybullet, its sensors on their clocks, and a referee.
+
+`Simulator.reset(track, seed)` builds the world; each `step(command, dt)` advances the vehicle
+model (its own 500 Hz substeps), moves the car's body in pybullet so that it pushes cones, steps
+the physics, lets the referee judge, and returns every sensor reading that fell due in the step,
+as the stack's message types. The same seed gives the same run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from fsai.msgs import GnssFix, ImuSample, PointCloud, WheelSpeeds
+from fsai.sim.camera_sensor import StereoCamera, StereoCapture
+from fsai.sim.inertial_sensors import GnssModel, ImuModel, WheelModel, gnss_measure, imu_measure
+from fsai.sim.lidar_sensor import LidarSensor
+from fsai.sim.referee import Referee, RefereeState
+from fsai.sim.scripted_drive import TrueState
+from fsai.sim.sensor_config import SensorsConfig, load_sensors_config
+from fsai.sim.track import Pose, Track
+from fsai.sim.vehicle import VehicleCommand, VehicleModel, VehicleParams, VehicleState
+from fsai.sim.world import World
+
+WHEEL_PULSES_PER_REV = 20  # VCU2AI_Wheel_counts: not in the spec; one team reports 20
+
+
+@dataclass
+class SimConfig:
+    """Which sensors run, and how the run is set up."""
+
+    lidar: bool = True
+    camera: bool = False  # the stereo pair costs about 0.1 s a frame: on when needed
+    lighting: str = "noon"  # noon | low_sun | dusk
+    gnss_preset: str = "rtk"  # rtk (0.02 m) | standard (1.5 m)
+    datum: tuple[float, float, float] = (52.0786, -1.0169, 150.0)  # lat, lon (deg), alt (m)
+    imu: ImuModel = field(default_factory=ImuModel)
+    wheels: WheelModel = field(default_factory=WheelModel)
+    referee_rate_hz: float = 50.0  # how often the referee looks at the car and the cones
+    gui: bool = False
+
+
+@dataclass
+class SensorReadings:
+    """What the sensors delivered during one step (each list in time order)."""
+
+    lidar: list[tuple[PointCloud, np.ndarray]] = field(default_factory=list)  # cloud, labels
+    stereo: list[StereoCapture] = field(default_factory=list)
+    imu: list[ImuSample] = field(default_factory=list)
+    gnss: list[GnssFix] = field(default_factory=list)
+    wheels: list[WheelSpeeds] = field(default_factory=list)
+
+
+class _Clock:
+    """The next due time of a sensor at a fixed rate."""
+
+    def __init__(self, rate_hz: float) -> None:
+        if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
+            raise ValueError(f"a sensor rate must be positive, got {rate_hz!r}")
+        self.period = 1.0 / rate_hz
+        self.next = self.period  # the first sample one period after the start
+
+    def due(self, t: float) -> bool:
+        """True (and advances) when a sample is due at time t."""
+        if t + 1e-9 >= self.next:
+            self.next += self.period
+            return True
+        return False
+
+
+def _truth_sample(t: float, s: VehicleState) -> TrueState:
+    one = np.array
+    return TrueState(
+        t=one([t]), x=one([s.x]), y=one([s.y]), yaw=one([s.yaw]), vx=one([s.vx]),
+        vy=one([s.vy]), yaw_rate=one([s.yaw_rate]), ax=one([s.ax]), ay=one([s.ay]),
+        yaw_accel=one([s.yaw_acceleration]), steering_rad=one([s.steering_rad]),
+    )  # fmt: skip
+
+
+def wheel_contact_points(state: VehicleState, wheelbase_m: float, track_m: float) -> np.ndarray:
+    """(4, 2) world positions of the tyre contact points, FL, FR, RL, RR."""
+    c, s = math.cos(state.yaw), math.sin(state.yaw)
+    half = 0.5 * track_m
+    local = ((wheelbase_m, half), (wheelbase_m, -half), (0.0, half), (0.0, -half))
+    return np.array([(state.x + c * lx - s * ly, state.y + s * lx + c * ly) for lx, ly in local])
+
+
+class Simulator:
+    """The FS-AI car on a track, with its sensors and a referee (headless by default)."""
+
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        vehicle_params: VehicleParams | None = None,
+        sensors: SensorsConfig | None = None,
+    ) -> None:
+        self.config = config or SimConfig()
+        self.sensors_config = sensors or load_sensors_config()
+        self.vehicle = VehicleModel(vehicle_params)
+        self.world: World | None = None
+        self.time_s = 0.0
+
+    # --- set-up -----------------------------------------------------------------------------
+
+    def reset(self, track: Track, seed: int = 0, event: str | None = None) -> VehicleState:
+        """Builds the world for `track` and puts the car at its start pose, at rest."""
+        self.close()
+        cfg = self.config
+        self.track = track
+        self.rng = np.random.default_rng(seed)
+        self.world = World(track, gui=cfg.gui, seed=seed, config=self.sensors_config.world)
+        self.lidar = LidarSensor(self.world, config=self.sensors_config.lidar, seed=seed + 1)
+        self.camera = (
+            StereoCamera(self.world, config=self.sensors_config.camera, seed=seed + 2)
+            if cfg.camera
+            else None
+        )
+        if cfg.gnss_preset not in ("rtk", "standard"):
+            raise ValueError(f"gnss_preset must be rtk or standard, got {cfg.gnss_preset!r}")
+        self.gnss_model = GnssModel.rtk() if cfg.gnss_preset == "rtk" else GnssModel.standard()
+        self.referee = Referee(track, event=event)
+        self.time_s = 0.0
+        self.state = self.vehicle.reset(track.car_start)
+        self._gyro_walk = 0.0
+        self._clocks = {
+            "lidar": _Clock(self.sensors_config.lidar.rate_hz),
+            "camera": _Clock(self.sensors_config.camera.rate_hz),
+            "imu": _Clock(cfg.imu.rate_hz),
+            "gnss": _Clock(self.gnss_model.rate_hz),
+            "wheels": _Clock(cfg.wheels.rate_hz),
+            "referee": _Clock(cfg.referee_rate_hz),
+        }
+        self._place_car()
+        self.referee_state = self._judge()
+        return self.state
+
+    def close(self) -> None:
+        """Releases the pybullet world."""
+        if self.world is not None:
+            self.world.close()
+            self.world = None
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    # --- stepping ---------------------------------------------------------------------------
+
+    def step(self, command: VehicleCommand, dt: float) -> SensorReadings:
+        """Advances the run by `dt` seconds under `command`; returns the readings that fell due."""
+        if self.world is None:
+            raise RuntimeError("call reset(track, seed) before step()")
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be positive and finite, got {dt!r}")
+        self.state = self.vehicle.step(command, dt)
+        self._place_car()
+        self.world.step_physics(dt)
+        self.time_s += dt
+        if self._clocks["referee"].due(self.time_s):
+            self.referee_state = self._judge()
+        return self._read_sensors()
+
+    def _place_car(self) -> None:
+        s = self.state
+        assert self.world is not None
+        self.world.set_car_pose(s.x, s.y, s.yaw, s.vx, s.vy, s.yaw_rate)
+
+    def _judge(self) -> RefereeState:
+        assert self.world is not None
+        p = self.vehicle.params
+        wheels = wheel_contact_points(self.state, p.wheelbase_m, p.track_m)
+        pose = (self.state.x, self.state.y, self.state.yaw)
+        # The car reaches at most its half-diagonal (1.6 m) from its centre, plus its travel
+        # since the referee last looked.
+        reach = 2.0 + self.state.speed / self.config.referee_rate_hz
+        centre = wheels.mean(axis=0)
+        cones = self.world.cone_states_near((float(centre[0]), float(centre[1])), reach)
+        return self.referee.update(self.time_s, pose, self.state.speed, wheels, cones)
+
+    def _read_sensors(self) -> SensorReadings:
+        out = SensorReadings()
+        t, clocks, cfg = self.time_s, self._clocks, self.config
+        pose = Pose(self.state.x, self.state.y, self.state.yaw)
+        if cfg.lidar and clocks["lidar"].due(t):
+            out.lidar.append(self.lidar.scan(pose, stamp=t))
+        if self.camera is not None and clocks["camera"].due(t):
+            out.stereo.append(self.camera.capture(pose, cfg.lighting, stamp=t))
+        if clocks["imu"].due(t):
+            out.imu.append(self._imu_sample(t))
+        if clocks["gnss"].due(t):
+            out.gnss.append(self._gnss_fix(t))
+        if clocks["wheels"].due(t):
+            out.wheels.append(self._wheel_speeds(t))
+        return out
+
+    def _imu_sample(self, t: float) -> ImuSample:
+        model = self.config.imu
+        walk = model.gyro_bias_walk_rad_s_rts / math.sqrt(model.rate_hz)
+        self._gyro_walk += float(self.rng.normal(0.0, walk))
+        m = imu_measure(_truth_sample(t, self.state), replace(model, gyro_bias_walk_rad_s_rts=0.0),
+                        self.rng)  # fmt: skip
+        gyro = m["gyro"][0].copy()
+        gyro[2] += self._gyro_walk
+        return ImuSample(t, "imu_link", linear_acceleration=m["accel"][0], angular_velocity=gyro)
+
+    def _gnss_fix(self, t: float) -> GnssFix:
+        m = gnss_measure(_truth_sample(t, self.state), self.gnss_model, self.config.datum, self.rng)
+        return GnssFix(
+            t, "gnss_link", float(m["latitude_deg"][0]), float(m["longitude_deg"][0]),
+            float(m["altitude_m"][0]), bool(m["fix"][0]), float(m["sigma_m"][0]),
+            course_rad=float(m["course_rad"][0]), speed_mps=float(m["speed_mps"][0]),
+        )  # fmt: skip
+
+    def _wheel_speeds(self, t: float) -> WheelSpeeds:
+        """The wheels' own speeds (with slip and spin), quantised as the VCU reports them."""
+        w = self.config.wheels
+        rpm = np.abs(np.array(self.state.wheel_rpm))
+        rpm = rpm * (1.0 + self.rng.normal(0.0, w.rpm_sigma_fraction, 4))
+        rpm = np.maximum(np.round(rpm / w.rpm_step) * w.rpm_step, 0.0)
+        pulses = np.array(self.state.wheel_angle_rad) / (2 * math.pi) * WHEEL_PULSES_PER_REV
+        counts = (np.floor(np.abs(pulses)).astype(np.int64) % 65536).astype(np.uint16)
+        steer_deg = math.degrees(self.state.steering_rad) + self.rng.normal(
+            0.0, w.steering_sigma_deg
+        )
+        steer_deg = round(steer_deg / w.steering_step_deg) * w.steering_step_deg
+        return WheelSpeeds(t, "base_link", rpm, counts, math.radians(steer_deg))
+
+    # --- ground truth -----------------------------------------------------------------------
+
+    def cone_states(self) -> np.ndarray:
+        """(N, 4) true x, y, z, tilt of every cone, in track.cones order."""
+        assert self.world is not None
+        return self.world.cone_states()

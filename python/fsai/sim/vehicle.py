@@ -1,0 +1,770 @@
+"""The ADS-DV vehicle model: a dynamic single-track model that blends into a kinematic one.
+
+The plant the simulator drives. It takes the inputs the VCU takes (rear axle torque in Nm,
+steering angle in degrees, brake in % of hydraulic pressure, direction) and returns the car's
+motion and the quantities the VCU reports (actual steering angle, axle torque, brake pressure,
+the four wheel speeds and their cumulative rotation for the pulse counters). The VCU's own rules
+(the torque cap by the fastest wheel, brake plausibility, the state machine) are not part of the
+plant: they belong to the VCU emulator.
+
+Frames and signs (REP-103, ISO 8855): x forward, y left, z up, yaw and steering positive to the
+left. The pose (x, y, yaw) is that of base_link, the rear axle centre on the ground, in the world
+frame. The chassis is integrated at the centre of gravity (CoG), a distance b ahead of base_link;
+the state reports base_link's velocity and acceleration in base_link axes:
+
+    vy_base = vy_cg - b r,   ax_base = ax_cg + b r^2,   ay_base = ay_cg - b dr/dt
+
+Per substep h (fixed, at `substep_hz` >= 500 Hz; semi-implicit Euler):
+
+1. Actuators. Steering: rate limit |d delta/dt| <= steering rate, clamped to the steering limit.
+   Axle torque and brake pressure: first-order lags y += (u - y) (1 - exp(-h / tau)), exact for
+   a constant input.
+2. Wheel loads, quasi-static load transfer from the previous substep's CoG accelerations:
+       Fz_f = m g b / L - m ax h_cg / L + F_down s_aero,   Fz_r = m g a / L + m ax h_cg / L + ...
+       dFz_axle = m ay h_cg / t * (roll-stiffness share of the axle)   (outer wheel +, inner -)
+3. Tyre friction with load sensitivity: mu_i = mu (1 - k_mu (Fz_i - Fz0) / Fz0), capacity
+   F_max,i = mu_i Fz_i (the Magic Formula's D).
+4. Drive: open differential, each rear wheel gets half the axle torque. The motor torque is
+   limited by its peak torque, by speed (tapering to 0 at max rpm) and by the electrical power:
+   T_axle <= P_max eta / omega_axle, with omega_axle = (omega_RL + omega_RR) / 2 (the carrier).
+5. Wheels, longitudinal: stick-slip (Karnopp). A rolling wheel turns with the ground and passes
+   its torque as Fx = (T_drive - T_brake) / R; when that exceeds F_max,i the wheel slides (spins
+   up or locks), giving Fx = +-F_max,i, and its speed follows I_w domega/dt = T - R Fx until the
+   slip changes sign. A brake resists rotation up to its torque; it never turns a wheel backwards.
+   Wheel inertia of rolling wheels is added to the mass: m_eff = m + n_rolling I_w / R^2.
+6. Tyres, lateral, per axle (single track): slip angles
+       alpha_f = delta - atan2(vy + a r, vx),   alpha_r = -atan2(vy - b r, vx)
+   and a simplified Pacejka Magic Formula with combined slip by the friction circle:
+       Fy = D_y sin(C atan(B alpha - E (B alpha - atan(B alpha)))),
+       D_y = sum over the axle's wheels of sqrt(F_max,i^2 - Fx_i^2).
+7. Chassis, dynamic single-track (Newton-Euler at the CoG, body axes):
+       m_eff (dvx/dt - r vy) = Fx_f cos(delta) - Fy_f sin(delta) + Fx_r - F_res
+       m     (dvy/dt + r vx) = Fx_f sin(delta) + Fy_f cos(delta) + Fy_r
+       I_z    dr/dt          = a (Fx_f sin(delta) + Fy_f cos(delta)) - b Fy_r
+   with F_res = C_rr (m g + F_down) + 1/2 rho CdA vx^2. Kinematic model (no tyre slip):
+       r_kin = vx tan(delta) / L,  vy_kin = b r_kin,  m_eff dvx/dt = Fx_f cos(delta) + Fx_r - F_res
+   Blending: d/dt = lam f_dyn + (1 - lam) f_kin, lam rising linearly with the ground speed from
+   0 at `kinematic_below_m_s` to 1 at `dynamic_above_m_s`, where f_kin relaxes vy and r to their
+   kinematic values with `kinematic_time_constant_s` (integrated implicitly, so stable at v = 0;
+   no faster than friction allows: |dvy/dt| <= mu g, |dr/dt| <= mu m g max(a, b) / I_z).
+   The model drives forward only: vx is kept >= 0, so brakes and resistances stop the car and
+   never push it backwards; a car that spins slides sideways to a stop. (vy, r here: at the CoG.)
+8. Pose, with the new velocities and the midpoint heading.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from fsai.config import ConfigError, default_path, load_yaml
+
+GRAVITY_M_S2 = 9.81
+RAD_PER_DEG = math.pi / 180.0
+RAD_S_PER_RPM = 2.0 * math.pi / 60.0
+WHEELS = ("FL", "FR", "RL", "RR")
+DIRECTION_NEUTRAL = 0
+DIRECTION_FORWARD = 1
+MIN_SUBSTEP_HZ = 500
+
+_ROLLING_EPS_M_S = 1e-3  # below this ground speed a wheel counts as stopped: its brake holds
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The ADS-DV's parameters, all SI (angles in rad, speeds in rad/s).
+
+    The packaged vehicle.yaml states every value here, with its source; its angles are in
+    degrees (keys ending `_deg`, `_deg_s`) and motor speeds in rpm (`_rpm`), converted on load.
+    Every value is checked on construction; a bad one is a ConfigError naming it.
+    """
+
+    # Chassis
+    mass_kg: float = 300.0
+    yaw_inertia_kgm2: float = 150.0
+    cog_to_rear_axle_m: float = 0.69
+    cog_height_m: float = 0.30
+    wheelbase_m: float = 1.530
+    track_m: float = 1.200
+    roll_stiffness_front_share: float = 0.5
+    # Wheels and tyres
+    tyre_radius_m: float = 0.254
+    wheel_inertia_kgm2: float = 0.4
+    mu_peak: float = 1.4
+    mu_load_sensitivity: float = 0.1
+    tyre_nominal_load_n: float = 740.0
+    pacejka_b_front: float = 11.0
+    pacejka_b_rear: float = 13.0
+    pacejka_c: float = 1.4
+    pacejka_e: float = 0.0
+    rolling_resistance: float = 0.015
+    # Aerodynamics
+    air_density_kg_m3: float = 1.2
+    drag_area_m2: float = 0.8
+    lift_area_m2: float = 0.3
+    aero_balance_front: float = 0.4
+    # Drivetrain
+    motor_peak_torque_nm: float = 55.7
+    motor_max_speed_rad_s: float = 4000.0 * RAD_S_PER_RPM
+    motor_speed_taper_rad_s: float = 100.0 * RAD_S_PER_RPM
+    belt_ratio: float = 3.5
+    axle_torque_limit_nm: float = 195.0
+    power_limit_w: float = 5000.0
+    drivetrain_efficiency: float = 0.85
+    # Brakes
+    brake_torque_front_nm: float = 700.0
+    brake_torque_rear_nm: float = 300.0
+    # Steering
+    steering_limit_rad: float = 21.0 * RAD_PER_DEG
+    steering_rate_rad_s: float = 60.0 * RAD_PER_DEG
+    # Actuator lags
+    torque_time_constant_s: float = 0.05
+    brake_time_constant_s: float = 0.10
+    # Low-speed blend and integration
+    kinematic_below_m_s: float = 1.0
+    dynamic_above_m_s: float = 3.0
+    kinematic_time_constant_s: float = 0.02
+    substep_hz: int = 500
+
+    def __post_init__(self) -> None:
+        problem = _check({f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        if problem is not None:
+            raise ConfigError(f"{problem[0]}: {problem[1]}")
+
+    @property
+    def cog_to_front_axle_m(self) -> float:
+        """a = L - b (m)."""
+        return self.wheelbase_m - self.cog_to_rear_axle_m
+
+    @property
+    def brake_balance_front(self) -> float:
+        """The front axle's share of the brake torque."""
+        total = self.brake_torque_front_nm + self.brake_torque_rear_nm
+        return self.brake_torque_front_nm / total if total > 0 else 0.0
+
+    @property
+    def rpm_limited_speed_m_s(self) -> float:
+        """Road speed at the motor's max speed: omega_max / belt ratio * R (m/s)."""
+        return self.motor_max_speed_rad_s / self.belt_ratio * self.tyre_radius_m
+
+    @property
+    def understeer_gradient_rad_s2_m(self) -> float:
+        """Linear-range understeer gradient K (rad per m/s^2), delta = L / R + K ay.
+
+        K = m / L (b / C_f - a / C_r) with the axle cornering stiffness C = B C D at the static
+        load (the Magic Formula's slope at zero slip); positive is understeer.
+        """
+        g, m, L = GRAVITY_M_S2, self.mass_kg, self.wheelbase_m
+        b, a = self.cog_to_rear_axle_m, self.cog_to_front_axle_m
+        c_f = self.pacejka_b_front * self.pacejka_c * self.mu_peak * m * g * b / L
+        c_r = self.pacejka_b_rear * self.pacejka_c * self.mu_peak * m * g * a / L
+        return m / L * (b / c_f - a / c_r)
+
+
+_POSITIVE = (
+    "mass_kg",
+    "yaw_inertia_kgm2",
+    "wheelbase_m",
+    "track_m",
+    "tyre_radius_m",
+    "wheel_inertia_kgm2",
+    "mu_peak",
+    "tyre_nominal_load_n",
+    "pacejka_b_front",
+    "pacejka_b_rear",
+    "pacejka_c",
+    "motor_peak_torque_nm",
+    "motor_max_speed_rad_s",
+    "belt_ratio",
+    "axle_torque_limit_nm",
+    "power_limit_w",
+    "drivetrain_efficiency",
+    "steering_limit_rad",
+    "steering_rate_rad_s",
+    "kinematic_time_constant_s",
+)
+_NON_NEGATIVE = (
+    "cog_height_m",
+    "mu_load_sensitivity",
+    "rolling_resistance",
+    "air_density_kg_m3",
+    "drag_area_m2",
+    "lift_area_m2",
+    "motor_speed_taper_rad_s",
+    "brake_torque_front_nm",
+    "brake_torque_rear_nm",
+    "torque_time_constant_s",
+    "brake_time_constant_s",
+    "kinematic_below_m_s",
+)
+_FRACTION = ("roll_stiffness_front_share", "aero_balance_front", "drivetrain_efficiency")
+
+
+def _check(p: dict[str, Any]) -> tuple[str, str] | None:
+    """The first of the values (by field name) that is not usable, as (name, why), or None."""
+    for f in dataclasses.fields(VehicleParams):
+        value = p[f.name]
+        if f.type == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                return f.name, f"expected an integer, got {value!r}"
+        elif isinstance(value, bool) or not isinstance(value, int | float):
+            return f.name, f"expected a number, got {value!r}"
+        elif not math.isfinite(value):
+            return f.name, f"must be finite, got {value!r}"
+    for name in _POSITIVE:
+        if p[name] <= 0:
+            return name, f"must be positive, got {p[name]!r}"
+    for name in _NON_NEGATIVE:
+        if p[name] < 0:
+            return name, f"must not be negative, got {p[name]!r}"
+    for name in _FRACTION:
+        if not 0.0 <= p[name] <= 1.0:
+            return name, f"must lie in [0, 1], got {p[name]!r}"
+    if not 0.0 < p["cog_to_rear_axle_m"] < p["wheelbase_m"]:
+        return "cog_to_rear_axle_m", "must lie between the axles (0 < b < wheelbase_m)"
+    if p["pacejka_c"] >= 2.0:
+        return "pacejka_c", f"must be below 2 (a lateral shape factor), got {p['pacejka_c']!r}"
+    if p["pacejka_e"] > 1.0:
+        return "pacejka_e", f"must be at most 1, got {p['pacejka_e']!r}"
+    if p["steering_limit_rad"] >= math.pi / 2:
+        return "steering_limit_rad", "must be below 90 deg"
+    if p["dynamic_above_m_s"] <= p["kinematic_below_m_s"]:
+        return "dynamic_above_m_s", "must exceed kinematic_below_m_s"
+    if p["substep_hz"] < MIN_SUBSTEP_HZ:
+        return "substep_hz", f"must be at least {MIN_SUBSTEP_HZ}, got {p['substep_hz']!r}"
+    return None
+
+
+# The YAML keys that people write in degrees or rpm: key -> (SI field, conversion factor).
+_YAML_IN_OTHER_UNITS = {
+    "steering_limit_deg": ("steering_limit_rad", RAD_PER_DEG),
+    "steering_rate_deg_s": ("steering_rate_rad_s", RAD_PER_DEG),
+    "motor_max_speed_rpm": ("motor_max_speed_rad_s", RAD_S_PER_RPM),
+    "motor_speed_taper_rpm": ("motor_speed_taper_rad_s", RAD_S_PER_RPM),
+}
+_FIELDS_IN_OTHER_UNITS = {name for name, _ in _YAML_IN_OTHER_UNITS.values()}
+
+
+def params_from_mapping(mapping: dict[str, Any], where: str = "vehicle") -> VehicleParams:
+    """VehicleParams from a flat mapping of YAML keys, onto the defaults.
+
+    Parameters
+    ----------
+    mapping
+        YAML keys (units as in vehicle.yaml: degrees, rpm) and their values; keys not named
+        keep their defaults.
+    where
+        The name to prefix errors with (the file).
+
+    Raises
+    ------
+    ConfigError
+        An unknown key, a wrong type, a non-finite or out-of-range value, naming the key.
+    """
+    if not isinstance(mapping, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {mapping!r}")
+    fields = {f.name: f for f in dataclasses.fields(VehicleParams)}
+    key_of_field: dict[str, str] = {}
+    values: dict[str, Any] = {}
+    for key, value in mapping.items():
+        name, factor = _YAML_IN_OTHER_UNITS.get(key, (key, 1.0))
+        if name not in fields or key in _FIELDS_IN_OTHER_UNITS:
+            raise ConfigError(f"{where}.{key}: unknown parameter")
+        if fields[name].type == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f"{where}.{key}: expected an integer, got {value!r}")
+        else:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"{where}.{key}: expected a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ConfigError(f"{where}.{key}: must be finite, got {value!r}")
+            value = float(value) * factor
+        key_of_field[name] = key
+        values[name] = value
+    defaults = VehicleParams()
+    problem = _check({f: values.get(f, getattr(defaults, f)) for f in fields})
+    if problem is not None:
+        name, why = problem
+        raise ConfigError(f"{where}.{key_of_field.get(name, name)}: {why}")
+    return VehicleParams(**values)
+
+
+def load_vehicle_params(path: str | Path | None = None) -> VehicleParams:
+    """Reads a vehicle YAML file (the packaged vehicle.yaml when `path` is None).
+
+    Parameters
+    ----------
+    path
+        A flat YAML mapping of vehicle.yaml's keys; the keys it leaves out keep their defaults.
+
+    Returns
+    -------
+    VehicleParams
+        In SI units.
+
+    Raises
+    ------
+    ConfigError
+        A missing or malformed file, an unknown key, a wrong type or a bad value, naming it.
+    """
+    path = default_path("vehicle.yaml") if path is None else Path(path)
+    return params_from_mapping(load_yaml(path), str(path))
+
+
+@dataclass
+class VehicleCommand:
+    """The inputs the VCU takes.
+
+    Attributes
+    ----------
+    axle_torque_nm
+        Rear axle drive torque request (Nm), clamped to [0, axle_torque_limit_nm].
+    steering_deg
+        Front wheel angle request (deg, positive left), clamped to the steering limit.
+    brake_pct
+        Hydraulic brake pressure request (% of full pressure), clamped to [0, 100].
+    direction
+        0 neutral (no drive torque) or 1 forward.
+    """
+
+    axle_torque_nm: float = 0.0
+    steering_deg: float = 0.0
+    brake_pct: float = 0.0
+    direction: int = DIRECTION_FORWARD
+
+
+@dataclass(slots=True)
+class VehicleState:
+    """The car after a step. Pose, velocities and accelerations are those of base_link.
+
+    Attributes
+    ----------
+    x, y, yaw
+        base_link (rear axle centre on the ground) in the world frame (m, m, rad).
+    vx, vy
+        base_link's velocity in base_link axes (m/s); vy is 0 in the kinematic regime.
+    yaw_rate
+        (rad/s), positive left.
+    ax, ay
+        base_link's acceleration in base_link axes, without gravity (m/s^2): what an IMU at
+        base_link would read, less g.
+    yaw_acceleration
+        (rad/s^2), for moving the IMU reading to another point of the body.
+    steering_rad
+        Actual front wheel angle (rad).
+    axle_torque_nm
+        Actual rear axle drive torque, after the lag and the motor's speed and power limits.
+    brake_pct
+        Actual brake pressure (% of full pressure).
+    motor_speed_rpm
+        Motor speed: the differential carrier's speed times the belt ratio.
+    wheel_speed_rad_s, wheel_angle_rad, wheel_load_n, wheel_sliding
+        Per wheel, in the order FL, FR, RL, RR: angular speed (rad/s), cumulative rotation (rad,
+        for pulse counts), normal load (N), and whether the tyre slides (wheel spin or lock).
+    slip_angle_front, slip_angle_rear
+        Axle slip angles (rad); 0 in the kinematic regime.
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    yaw_rate: float = 0.0
+    ax: float = 0.0
+    ay: float = 0.0
+    yaw_acceleration: float = 0.0
+    steering_rad: float = 0.0
+    axle_torque_nm: float = 0.0
+    brake_pct: float = 0.0
+    motor_speed_rpm: float = 0.0
+    wheel_speed_rad_s: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    wheel_angle_rad: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    wheel_load_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    wheel_sliding: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    slip_angle_front: float = 0.0
+    slip_angle_rear: float = 0.0
+
+    @property
+    def speed(self) -> float:
+        """Ground speed of base_link (m/s)."""
+        return math.hypot(self.vx, self.vy)
+
+    @property
+    def wheel_rpm(self) -> tuple[float, float, float, float]:
+        """Wheel speeds (rpm), FL, FR, RL, RR: what VCU2AI_Speeds reports (before clipping)."""
+        w = self.wheel_speed_rad_s
+        k = 1.0 / RAD_S_PER_RPM
+        return (w[0] * k, w[1] * k, w[2] * k, w[3] * k)
+
+
+class PoseLike(Protocol):
+    """Anything with x, y (m) and yaw (rad): fsai.sim.track.Pose, fsai.msgs.Pose2D."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+def magic_formula(slip: float, b: float, c: float, e: float) -> float:
+    """Pacejka's Magic Formula normalised to a peak of 1: sin(C atan(Bx - E(Bx - atan Bx)))."""
+    bx = b * slip
+    return math.sin(c * math.atan(bx - e * (bx - math.atan(bx))))
+
+
+def _wheel(
+    omega: float,
+    sliding: bool,
+    v_wheel: float,
+    t_drive: float,
+    t_brake: float,
+    f_max: float,
+    radius: float,
+    inertia: float,
+    h: float,
+) -> tuple[float, bool, float]:
+    """One wheel's longitudinal tyre force: the stick-slip (Karnopp) model.
+
+    Parameters
+    ----------
+    omega, sliding
+        The wheel's speed (rad/s) and whether its tyre slides, before the substep.
+    v_wheel
+        Ground speed of the wheel centre along the wheel's heading (m/s).
+    t_drive, t_brake
+        Drive torque on the wheel (Nm) and the brake's torque capacity (Nm, >= 0).
+    f_max
+        The tyre's longitudinal force capacity (N).
+    radius, inertia, h
+        Tyre radius (m), wheel inertia (kg m^2), substep (s).
+
+    Returns
+    -------
+    tuple
+        (Fx, sliding, omega): the tyre force on the car (N), whether the tyre slides after the
+        substep, and the wheel speed (rad/s) if it does (a rolling wheel follows the ground).
+    """
+    if not sliding:
+        # Rolling: the torque passes to the ground. A stopped wheel's brake holds (static).
+        t_net = t_drive - t_brake
+        if v_wheel <= _ROLLING_EPS_M_S and t_net < 0.0:
+            t_net = 0.0
+        fx = t_net / radius
+        if -f_max <= fx <= f_max:
+            return fx, False, v_wheel / radius
+        omega = v_wheel / radius
+        direction = 1.0 if fx > 0.0 else -1.0
+    else:
+        direction = 1.0 if omega * radius > v_wheel else -1.0
+    # Sliding: full capacity against the slip; I_w domega/dt = T_drive - T_brake - R Fx.
+    fx = direction * f_max
+    t_free = t_drive - fx * radius
+    if omega > 0.0:
+        omega_new = max(0.0, omega + h * (t_free - t_brake) / inertia)
+    else:  # locked: the brake holds up to its torque
+        omega_new = h * (t_free - t_brake) / inertia if t_free > t_brake else 0.0
+    if (omega_new * radius - v_wheel) * direction <= 0.0:
+        return fx, False, v_wheel / radius  # the slip changed sign: the wheel grips again
+    return fx, True, omega_new
+
+
+class VehicleModel:
+    """The ADS-DV: a dynamic single-track model with Pacejka tyres, blending to kinematic.
+
+    Parameters
+    ----------
+    params
+        The vehicle; the packaged vehicle.yaml when None.
+
+    Examples
+    --------
+    >>> car = VehicleModel()
+    >>> state = car.reset()
+    >>> state = car.step(VehicleCommand(axle_torque_nm=100.0, steering_deg=5.0), 0.01)
+    """
+
+    def __init__(self, params: VehicleParams | None = None) -> None:
+        p = load_vehicle_params() if params is None else params
+        self.params = p
+        g, m, L = GRAVITY_M_S2, p.mass_kg, p.wheelbase_m
+        self._b = p.cog_to_rear_axle_m
+        self._a = L - self._b
+        self._half_track = 0.5 * p.track_m
+        # Static axle loads and the load-transfer coefficients (N per m/s^2).
+        self._fz_front_static = m * g * self._b / L
+        self._fz_rear_static = m * g * self._a / L
+        self._transfer_long = m * p.cog_height_m / L
+        self._transfer_lat_front = m * p.cog_height_m / p.track_m * p.roll_stiffness_front_share
+        self._transfer_lat_rear = (
+            m * p.cog_height_m / p.track_m * (1.0 - p.roll_stiffness_front_share)
+        )
+        self._drag_k = 0.5 * p.air_density_kg_m3 * p.drag_area_m2
+        self._lift_k = 0.5 * p.air_density_kg_m3 * p.lift_area_m2
+        self._wheel_mass = p.wheel_inertia_kgm2 / p.tyre_radius_m**2  # equivalent mass, kg
+        # What friction can do at most: lateral mu g, yaw mu m g max(a, b) / Iz.
+        self._lat_acc_friction = p.mu_peak * g
+        self._yaw_acc_friction = p.mu_peak * m * g * max(self._a, self._b) / p.yaw_inertia_kgm2
+        self._substep_cache: dict[float, tuple[float, float, float]] = {}
+        self.reset()
+
+    # ------------------------------------------------------------------ public API
+
+    def reset(self, pose: PoseLike | None = None, speed: float = 0.0) -> VehicleState:
+        """Puts the car at `pose` (base_link in the world; the origin when None), at rest or
+        rolling straight ahead at `speed` (m/s, >= 0), actuators at zero."""
+        if not (math.isfinite(speed) and speed >= 0.0):
+            raise ValueError(f"speed must be finite and >= 0, got {speed!r}")
+        self._x = float(pose.x) if pose is not None else 0.0
+        self._y = float(pose.y) if pose is not None else 0.0
+        self._yaw = float(pose.yaw) if pose is not None else 0.0
+        self._vx = float(speed)
+        self._vy = 0.0  # at the CoG
+        self._r = 0.0
+        self._ax = 0.0  # CoG, body axes
+        self._ay = 0.0
+        self._r_dot = 0.0
+        self._steer = 0.0
+        self._torque_lag = 0.0
+        self._torque = 0.0
+        self._pressure = 0.0
+        omega = speed / self.params.tyre_radius_m
+        self._omega = [omega, omega, omega, omega]
+        self._angle = [0.0, 0.0, 0.0, 0.0]
+        self._sliding = [False, False, False, False]
+        self._fz = [0.0, 0.0, 0.0, 0.0]
+        self._alpha_f = 0.0
+        self._alpha_r = 0.0
+        return self.state
+
+    def step(self, command: VehicleCommand, dt: float) -> VehicleState:
+        """Advances the car by `dt` seconds in fixed substeps of at most 1 / substep_hz.
+
+        Parameters
+        ----------
+        command
+            Held for the whole step; out-of-range values are clamped to the car's limits.
+        dt
+            Step length (s), > 0.
+
+        Raises
+        ------
+        ValueError
+            A non-positive or non-finite dt, a non-finite command value, an unknown direction.
+        """
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        torque, steer, brake = command.axle_torque_nm, command.steering_deg, command.brake_pct
+        if not (math.isfinite(torque) and math.isfinite(steer) and math.isfinite(brake)):
+            raise ValueError(f"command values must be finite, got {command!r}")
+        if command.direction not in (DIRECTION_NEUTRAL, DIRECTION_FORWARD):
+            raise ValueError(f"direction must be 0 (neutral) or 1 (forward), got {command!r}")
+        p = self.params
+        drive = command.direction == DIRECTION_FORWARD
+        torque_target = min(max(torque, 0.0), p.axle_torque_limit_nm) if drive else 0.0
+        limit = p.steering_limit_rad
+        steer_target = min(max(steer * RAD_PER_DEG, -limit), limit)
+        brake_target = min(max(brake, 0.0), 100.0)
+        n = max(1, math.ceil(dt * p.substep_hz - 1e-9))
+        h = dt / n
+        lags = self._substep_cache.get(h)
+        if lags is None:
+            lags = (
+                _lag_gain(h, p.torque_time_constant_s),
+                _lag_gain(h, p.brake_time_constant_s),
+                p.steering_rate_rad_s * h,
+            )
+            if len(self._substep_cache) < 64:
+                self._substep_cache[h] = lags
+        for _ in range(n):
+            self._substep(h, lags, steer_target, torque_target, brake_target, drive)
+        return self.state
+
+    @property
+    def state(self) -> VehicleState:
+        """A snapshot of the car now."""
+        b = self._b
+        r = self._r
+        w, q, fz, s = self._omega, self._angle, self._fz, self._sliding
+        return VehicleState(
+            x=self._x,
+            y=self._y,
+            yaw=self._yaw,
+            vx=self._vx,
+            vy=self._vy - b * r,
+            yaw_rate=r,
+            ax=self._ax + b * r * r,
+            ay=self._ay - b * self._r_dot,
+            yaw_acceleration=self._r_dot,
+            steering_rad=self._steer,
+            axle_torque_nm=self._torque,
+            brake_pct=self._pressure,
+            motor_speed_rpm=0.5 * (w[2] + w[3]) * self.params.belt_ratio / RAD_S_PER_RPM,
+            wheel_speed_rad_s=(w[0], w[1], w[2], w[3]),
+            wheel_angle_rad=(q[0], q[1], q[2], q[3]),
+            wheel_load_n=(fz[0], fz[1], fz[2], fz[3]),
+            wheel_sliding=(s[0], s[1], s[2], s[3]),
+            slip_angle_front=self._alpha_f,
+            slip_angle_rear=self._alpha_r,
+        )
+
+    # ------------------------------------------------------------------ the substep
+
+    def _substep(
+        self,
+        h: float,
+        lags: tuple[float, float, float],
+        steer_target: float,
+        torque_target: float,
+        brake_target: float,
+        drive: bool,
+    ) -> None:
+        p = self.params
+        m, L, a, b = p.mass_kg, p.wheelbase_m, self._a, self._b
+        radius, t2 = p.tyre_radius_m, self._half_track
+        vx, vy, r = self._vx, self._vy, self._r
+
+        # 1. Actuators: steering rate limit, first-order torque and pressure lags.
+        torque_gain, brake_gain, steer_step = lags
+        delta = self._steer + min(max(steer_target - self._steer, -steer_step), steer_step)
+        self._steer = delta
+        self._torque_lag += (torque_target - self._torque_lag) * torque_gain
+        self._pressure += (brake_target - self._pressure) * brake_gain
+
+        # 2. Wheel loads: static + aero + quasi-static longitudinal and lateral transfer.
+        down = self._lift_k * vx * vx
+        d_long = self._transfer_long * self._ax
+        fz_front = self._fz_front_static + down * p.aero_balance_front - d_long
+        fz_rear = self._fz_rear_static + down * (1.0 - p.aero_balance_front) + d_long
+        d_front = self._transfer_lat_front * self._ay
+        d_rear = self._transfer_lat_rear * self._ay
+        fz = self._fz
+        fz[0] = max(0.5 * fz_front - d_front, 0.0)
+        fz[1] = max(0.5 * fz_front + d_front, 0.0)
+        fz[2] = max(0.5 * fz_rear - d_rear, 0.0)
+        fz[3] = max(0.5 * fz_rear + d_rear, 0.0)
+
+        # 3. Tyre capacity with load sensitivity: F_max = mu (1 - k (Fz - Fz0) / Fz0) Fz.
+        mu, k_mu, fz0 = p.mu_peak, p.mu_load_sensitivity, p.tyre_nominal_load_n
+        f_max = [max(mu * (1.0 - k_mu * (f - fz0) / fz0), 0.0) * f for f in fz]
+
+        # 4. Drive: motor peak torque, speed taper, power limit; open differential halves it.
+        omega = self._omega
+        omega_axle = 0.5 * (omega[2] + omega[3])
+        omega_motor = omega_axle * p.belt_ratio
+        headroom = p.motor_max_speed_rad_s - omega_motor
+        if p.motor_speed_taper_rad_s > 0.0:
+            speed_factor = min(max(headroom / p.motor_speed_taper_rad_s, 0.0), 1.0)
+        else:
+            speed_factor = 1.0 if headroom > 0.0 else 0.0
+        t_max = min(p.axle_torque_limit_nm, p.motor_peak_torque_nm * p.belt_ratio * speed_factor)
+        if omega_axle > 1e-6:
+            t_max = min(t_max, p.power_limit_w * p.drivetrain_efficiency / omega_axle)
+        torque = min(self._torque_lag, t_max) if drive else 0.0
+        self._torque = torque
+
+        # 5. Wheels: longitudinal forces by stick-slip; brake torque per wheel from pressure.
+        cos_d, sin_d = math.cos(delta), math.sin(delta)
+        v_lat_front = vy + a * r
+        v_wheel = (
+            (vx - r * t2) * cos_d + v_lat_front * sin_d,
+            (vx + r * t2) * cos_d + v_lat_front * sin_d,
+            vx - r * t2,
+            vx + r * t2,
+        )
+        pressure = 0.01 * self._pressure
+        t_brake_front = 0.5 * p.brake_torque_front_nm * pressure
+        t_brake_rear = 0.5 * p.brake_torque_rear_nm * pressure
+        t_drive_rear = 0.5 * torque
+        inertia, sliding = p.wheel_inertia_kgm2, self._sliding
+        fx = [0.0, 0.0, 0.0, 0.0]
+        for i in range(4):
+            rear = i >= 2
+            fx[i], sliding[i], omega[i] = _wheel(
+                omega[i],
+                sliding[i],
+                v_wheel[i],
+                t_drive_rear if rear else 0.0,
+                t_brake_rear if rear else t_brake_front,
+                f_max[i],
+                radius,
+                inertia,
+                h,
+            )
+        fx_front = fx[0] + fx[1]
+        fx_rear = fx[2] + fx[3]
+        m_eff = m + self._wheel_mass * (4 - sum(sliding))
+        f_res = p.rolling_resistance * (m * GRAVITY_M_S2 + down) + self._drag_k * vx * vx
+
+        # 6-7. Chassis: dynamic single track with Pacejka tyres, blended with kinematic.
+        speed = math.hypot(vx, vy)  # a car sliding sideways stays dynamic
+        lam = (speed - p.kinematic_below_m_s) / (p.dynamic_above_m_s - p.kinematic_below_m_s)
+        lam = min(max(lam, 0.0), 1.0)
+        vx_dot = (fx_front * cos_d + fx_rear - f_res) / m_eff  # kinematic
+        vy_dot_dyn = r_dot_dyn = 0.0
+        if lam > 0.0:
+            alpha_f = delta - math.atan2(v_lat_front, vx)
+            alpha_r = -math.atan2(vy - b * r, vx)
+            dy_front = _remaining(f_max[0], fx[0]) + _remaining(f_max[1], fx[1])
+            dy_rear = _remaining(f_max[2], fx[2]) + _remaining(f_max[3], fx[3])
+            fy_f = dy_front * magic_formula(alpha_f, p.pacejka_b_front, p.pacejka_c, p.pacejka_e)
+            fy_r = dy_rear * magic_formula(alpha_r, p.pacejka_b_rear, p.pacejka_c, p.pacejka_e)
+            f_front_lat = fx_front * sin_d + fy_f * cos_d
+            vx_dot_dyn = (fx_front * cos_d - fy_f * sin_d + fx_rear - f_res) / m_eff + r * vy
+            vy_dot_dyn = (f_front_lat + fy_r) / m - r * vx
+            r_dot_dyn = (a * f_front_lat - b * fy_r) / p.yaw_inertia_kgm2
+            vx_dot = lam * vx_dot_dyn + (1.0 - lam) * vx_dot
+            self._alpha_f, self._alpha_r = alpha_f, alpha_r
+        else:
+            self._alpha_f = self._alpha_r = 0.0
+        vx_new = max(vx + h * vx_dot, 0.0)  # forward only: resistances stop the car
+        r_kin = vx_new * math.tan(delta) / L
+        # Kinematic part: implicit relaxation to the no-slip values, no faster than the tyres'
+        # friction could do it (so a car that slid down to low speed does not stop dead).
+        relax = (1.0 - lam) * h / p.kinematic_time_constant_s
+        r_free = r + h * lam * r_dot_dyn
+        vy_free = vy + h * lam * vy_dot_dyn
+        r_cap, vy_cap = h * self._yaw_acc_friction, h * self._lat_acc_friction
+        r_new = r_free + min(max(relax * (r_kin - r_free) / (1.0 + relax), -r_cap), r_cap)
+        vy_new = vy_free + min(max(relax * (b * r_kin - vy_free) / (1.0 + relax), -vy_cap), vy_cap)
+        if abs(r_new) < 1e-12 and abs(vy_new) < 1e-12:
+            r_new = vy_new = 0.0  # settled: no endless decay towards denormal numbers
+        self._ax = (vx_new - vx) / h - r_new * vy_new
+        self._ay = (vy_new - vy) / h + r_new * vx_new
+        self._r_dot = (r_new - r) / h
+        self._vx, self._vy, self._r = vx_new, vy_new, r_new
+
+        # 8. Pose of base_link, with the new velocities and the midpoint heading.
+        heading = self._yaw + 0.5 * h * r_new
+        vy_base = vy_new - b * r_new
+        cos_h, sin_h = math.cos(heading), math.sin(heading)
+        self._x += h * (vx_new * cos_h - vy_base * sin_h)
+        self._y += h * (vx_new * sin_h + vy_base * cos_h)
+        self._yaw += h * r_new
+
+        # Rolling wheels follow the ground at the new speed; all wheels accumulate rotation.
+        v_lat_front = vy_new + a * r_new
+        v_new = (
+            (vx_new - r_new * t2) * cos_d + v_lat_front * sin_d,
+            (vx_new + r_new * t2) * cos_d + v_lat_front * sin_d,
+            vx_new - r_new * t2,
+            vx_new + r_new * t2,
+        )
+        angle = self._angle
+        for i in range(4):
+            if not sliding[i]:
+                omega[i] = v_new[i] / radius
+            angle[i] += h * omega[i]
+
+
+def _remaining(f_max: float, fx: float) -> float:
+    """Friction circle: the lateral capacity left after the longitudinal force, sqrt(F^2-Fx^2)."""
+    spare = f_max * f_max - fx * fx
+    return math.sqrt(spare) if spare > 0.0 else 0.0
+
+
+def _lag_gain(h: float, tau: float) -> float:
+    """Discrete first-order lag gain 1 - exp(-h / tau), exact for a held input; 1 when tau = 0."""
+    return 1.0 - math.exp(-h / tau) if tau > 0.0 else 1.0
