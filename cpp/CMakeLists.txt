@@ -21,6 +21,7 @@ include(CompilerOptions)
 include(Dependencies)
 
 add_subdirectory(perception)
+add_subdirectory(ekf)
 
 if(FSAI_BUILD_TOOLS)
   add_subdirectory(tools)

@@ -6,4 +6,6 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "fsai's C++ core: one submodule per area of the stack";
   auto perception = m.def_submodule("perception", "LiDAR cone detection and tracking");
   fsai::bindings::define_perception(perception);
+  auto ekf = m.def_submodule("ekf", "State estimation: the planar EKF");
+  fsai::bindings::define_ekf(ekf);
 }

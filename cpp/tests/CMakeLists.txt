@@ -11,3 +11,8 @@ add_executable(test_perception
 fsai_set_options(test_perception)
 target_link_libraries(test_perception PRIVATE fsai_perception GTest::gtest GTest::gtest_main)
 gtest_discover_tests(test_perception)
+
+add_executable(test_ekf test_ekf.cpp)
+fsai_set_options(test_ekf)
+target_link_libraries(test_ekf PRIVATE fsai_ekf GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_ekf TEST_PREFIX Ekf.)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 STAGES = {
     "lidar": "LiDAR cone detection: C++ against the paper's method",
+    "ekf": "State estimation EKF: accuracy on simulated drives, C++ against filterpy",
 }
 
 

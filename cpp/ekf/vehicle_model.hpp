@@ -1,0 +1,24 @@
+#pragma once
+
+#include "ekf/ekf_config.hpp"
+#include "ekf/state.hpp"
+
+namespace fsai::ekf {
+
+// Geometry the motion model needs: the IMU's lever arm in base_link.
+struct ImuLever {
+  double x_m = 0.0;
+  double y_m = 0.0;
+};
+
+// The IMU-driven motion model over dt: x' = f(x, u, dt) and its Jacobian F = df/dx.
+// Base_link's acceleration is the IMU's specific force (gravity-free on flat ground) minus bias,
+// plus the centripetal term of the lever arm; body velocities turn with the yaw rate; position
+// integrates with the mid-step heading.
+void predict_state(const StateVector& x, const ImuInput& u, double dt, const ImuLever& lever,
+                   StateVector* x_out, StateMatrix* F);
+
+// Discrete process noise Q over dt.
+StateMatrix process_noise(const ImuConfig& config, double dt);
+
+}  // namespace fsai::ekf
