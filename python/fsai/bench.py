@@ -20,6 +20,7 @@ from pathlib import Path
 STAGES = {
     "lidar": "LiDAR cone detection: C++ against the paper's method",
     "ekf": "State estimation EKF: accuracy on simulated drives, C++ against filterpy",
+    "sim": "Simulator: real-time factor with and without stereo, fast LiDAR against ray tests",
 }
 
 

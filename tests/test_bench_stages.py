@@ -1,0 +1,32 @@
+"""`python -m fsai.bench sim` and `ekf` on small runs: every promised key, with sane values."""
+
+from __future__ import annotations
+
+import argparse
+
+from fsai.benchmarks import ekf as ekf_bench
+from fsai.benchmarks import sim as sim_bench
+from fsai.sim.track_io import load_track
+
+
+def test_sim_bench_keys():
+    args = argparse.Namespace(seconds=1.0, camera_seconds=0.3, seed=1)
+    result = sim_bench.run_from_args(args)
+    for key in ("rtf_lidar_gnss_imu", "rtf_all_sensors", "lidar_scan_ms", "stereo_pair_ms"):
+        assert result[key] > 0.0, key
+    assert result["lidar_full_raytest_ms"] > 0.0  # timings are reported, never asserted
+    assert result["doo_in_lidar_run"] == 0 and result["off_course_in_lidar_run"] == 0
+
+
+def test_centreline_lies_between_the_boundaries():
+    track = load_track("fssim_fsg")
+    path = sim_bench.centreline(track)
+    nearest_cone = [min((c.x - x) ** 2 + (c.y - y) ** 2 for c in track.cones) ** 0.5
+                    for x, y in path]  # fmt: skip
+    assert min(nearest_cone) > 1.0  # about half the track width from every cone
+
+
+def test_ekf_bench_speed_keys():
+    result = ekf_bench.speed(20_000, 300)
+    for key in ("updates_per_s", "filterpy_updates_per_s", "python_call_us"):
+        assert result[key] > 0.0, key  # timings are reported, never asserted
