@@ -22,6 +22,7 @@ include(Dependencies)
 
 add_subdirectory(perception)
 add_subdirectory(ekf)
+add_subdirectory(control)
 
 if(FSAI_BUILD_TOOLS)
   add_subdirectory(tools)

@@ -8,4 +8,6 @@ PYBIND11_MODULE(_core, m) {
   fsai::bindings::define_perception(perception);
   auto ekf = m.def_submodule("ekf", "State estimation: the planar EKF");
   fsai::bindings::define_ekf(ekf);
+  auto control = m.def_submodule("control", "Control: pure pursuit and the speed PID");
+  fsai::bindings::define_control(control);
 }

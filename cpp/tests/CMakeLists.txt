@@ -16,3 +16,8 @@ add_executable(test_ekf test_ekf.cpp)
 fsai_set_options(test_ekf)
 target_link_libraries(test_ekf PRIVATE fsai_ekf GTest::gtest GTest::gtest_main)
 gtest_discover_tests(test_ekf TEST_PREFIX Ekf.)
+
+add_executable(test_control test_control.cpp)
+fsai_set_options(test_control)
+target_link_libraries(test_control PRIVATE fsai_control GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_control TEST_PREFIX Control.)
