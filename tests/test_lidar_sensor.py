@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,19 +11,15 @@ from fsai.sim import synthetic_lidar as syn
 from fsai.sim.lidar_sensor import LABEL_CAR, LABEL_GROUND, LABEL_NONE, LidarSensor
 from fsai.sim.sensor_config import LidarSensorConfig
 from fsai.sim.track import Pose, Track, TrackCone
+from fsai.sim.track_io import load_track
 from fsai.sim.world import World
 
-FSG = Path("/work/shared/tracks/fssim_fsg.csv")
 EXACT = LidarSensorConfig(range_noise_std_m=0.0, dropout_prob=0.0)
 
 
 def _fsg_track() -> Track:
-    """The FSG layout (188 cones), read with a few lines so the test needs no track loader."""
-    if not FSG.exists():
-        pytest.skip(f"{FSG} not available")
-    with FSG.open() as f:
-        rows = [r for r in csv.DictReader(f) if r["tag"] != "car_start"]
-    return Track("fsg", [TrackCone(float(r["x"]), float(r["y"]), r["tag"]) for r in rows])
+    """The FSG layout (188 cones), one of the package's built-in tracks."""
+    return load_track("fssim_fsg")
 
 
 @pytest.fixture(scope="module")
