@@ -88,3 +88,17 @@ def test_bad_use_is_a_clear_error():
     with pytest.raises(ValueError, match="dt"):
         sim.step(VehicleCommand(), 0.0)
     sim.close()
+
+
+def test_long_steps_keep_every_sample_and_dropouts_skip_them():
+    config = SimConfig(lidar=False)
+    config.imu.dropout_probability = 0.2
+    with Simulator(config) as sim:
+        sim.reset(load_track("eufs_acceleration"), seed=2)
+        readings = _drive(sim, VehicleCommand(axle_torque_nm=50.0), 1.0, dt=0.02)
+        imu = [s for r in readings for s in r.imu]
+        gnss = [f for r in readings for f in r.gnss]
+        assert 65 <= len(imu) <= 95  # 100 due at 100 Hz, about 20 % dropped
+        assert len(gnss) == 10
+        stamps = np.array([s.stamp for s in imu])
+        assert np.all(np.diff(stamps) > 0) and np.allclose(stamps * 100, np.round(stamps * 100))

@@ -62,12 +62,13 @@ class _Clock:
         self.period = 1.0 / rate_hz
         self.next = self.period  # the first sample one period after the start
 
-    def due(self, t: float) -> bool:
-        """True (and advances) when a sample is due at time t."""
-        if t + 1e-9 >= self.next:
+    def take(self, t: float) -> list[float]:
+        """The due times of every sample up to time t (none, one, or several for a long step)."""
+        times = []
+        while t + 1e-9 >= self.next:
+            times.append(self.next)
             self.next += self.period
-            return True
-        return False
+        return times
 
 
 def _truth_sample(t: float, s: VehicleState) -> TrueState:
@@ -108,6 +109,8 @@ class Simulator:
         """Builds the world for `track` and puts the car at its start pose, at rest."""
         self.close()
         cfg = self.config
+        if cfg.gnss_preset not in ("rtk", "standard"):
+            raise ValueError(f"gnss_preset must be rtk or standard, got {cfg.gnss_preset!r}")
         self.track = track
         self.rng = np.random.default_rng(seed)
         self.world = World(track, gui=cfg.gui, seed=seed, config=self.sensors_config.world)
@@ -117,8 +120,6 @@ class Simulator:
             if cfg.camera
             else None
         )
-        if cfg.gnss_preset not in ("rtk", "standard"):
-            raise ValueError(f"gnss_preset must be rtk or standard, got {cfg.gnss_preset!r}")
         self.gnss_model = GnssModel.rtk() if cfg.gnss_preset == "rtk" else GnssModel.standard()
         self.referee = Referee(track, event=event)
         self.time_s = 0.0
@@ -159,8 +160,9 @@ class Simulator:
         self.state = self.vehicle.step(command, dt)
         self._place_car()
         self.world.step_physics(dt)
+        self._place_car()  # the box coasted through the physics steps: back to the model's pose
         self.time_s += dt
-        if self._clocks["referee"].due(self.time_s):
+        if self._clocks["referee"].take(self.time_s):
             self.referee_state = self._judge()
         return self._read_sensors()
 
@@ -185,39 +187,47 @@ class Simulator:
         out = SensorReadings()
         t, clocks, cfg = self.time_s, self._clocks, self.config
         pose = Pose(self.state.x, self.state.y, self.state.yaw)
-        if cfg.lidar and clocks["lidar"].due(t):
-            out.lidar.append(self.lidar.scan(pose, stamp=t))
-        if self.camera is not None and clocks["camera"].due(t):
-            out.stereo.append(self.camera.capture(pose, cfg.lighting, stamp=t))
-        if clocks["imu"].due(t):
-            out.imu.append(self._imu_sample(t))
-        if clocks["gnss"].due(t):
-            out.gnss.append(self._gnss_fix(t))
-        if clocks["wheels"].due(t):
-            out.wheels.append(self._wheel_speeds(t))
+        # Each sample is stamped with its due time and taken from the state at the end of the
+        # step: exact when the step is no longer than the sensor's period (10 ms steps).
+        for stamp in clocks["lidar"].take(t) if cfg.lidar else []:
+            out.lidar.append(self.lidar.scan(pose, stamp=stamp))
+        for stamp in clocks["camera"].take(t) if self.camera is not None else []:
+            out.stereo.append(self.camera.capture(pose, cfg.lighting, stamp=stamp))
+        for stamp in clocks["imu"].take(t):
+            out.imu.extend(self._imu_sample(stamp))
+        for stamp in clocks["gnss"].take(t):
+            out.gnss.extend(self._gnss_fix(stamp))
+        for stamp in clocks["wheels"].take(t):
+            out.wheels.extend(self._wheel_speeds(stamp))
         return out
 
-    def _imu_sample(self, t: float) -> ImuSample:
+    def _imu_sample(self, t: float) -> list[ImuSample]:
         model = self.config.imu
         walk = model.gyro_bias_walk_rad_s_rts / math.sqrt(model.rate_hz)
         self._gyro_walk += float(self.rng.normal(0.0, walk))
         m = imu_measure(_truth_sample(t, self.state), replace(model, gyro_bias_walk_rad_s_rts=0.0),
                         self.rng)  # fmt: skip
+        if len(m["stamp"]) == 0:
+            return []  # a dropout
         gyro = m["gyro"][0].copy()
         gyro[2] += self._gyro_walk
-        return ImuSample(t, "imu_link", linear_acceleration=m["accel"][0], angular_velocity=gyro)
+        return [ImuSample(t, "imu_link", linear_acceleration=m["accel"][0], angular_velocity=gyro)]
 
-    def _gnss_fix(self, t: float) -> GnssFix:
+    def _gnss_fix(self, t: float) -> list[GnssFix]:
         m = gnss_measure(_truth_sample(t, self.state), self.gnss_model, self.config.datum, self.rng)
-        return GnssFix(
+        if len(m["stamp"]) == 0:
+            return []  # a dropout
+        return [GnssFix(
             t, "gnss_link", float(m["latitude_deg"][0]), float(m["longitude_deg"][0]),
             float(m["altitude_m"][0]), bool(m["fix"][0]), float(m["sigma_m"][0]),
             course_rad=float(m["course_rad"][0]), speed_mps=float(m["speed_mps"][0]),
-        )  # fmt: skip
+        )]  # fmt: skip
 
-    def _wheel_speeds(self, t: float) -> WheelSpeeds:
+    def _wheel_speeds(self, t: float) -> list[WheelSpeeds]:
         """The wheels' own speeds (with slip and spin), quantised as the VCU reports them."""
         w = self.config.wheels
+        if w.dropout_probability > 0.0 and self.rng.random() < w.dropout_probability:
+            return []
         rpm = np.abs(np.array(self.state.wheel_rpm))
         rpm = rpm * (1.0 + self.rng.normal(0.0, w.rpm_sigma_fraction, 4))
         rpm = np.maximum(np.round(rpm / w.rpm_step) * w.rpm_step, 0.0)
@@ -227,7 +237,7 @@ class Simulator:
             0.0, w.steering_sigma_deg
         )
         steer_deg = round(steer_deg / w.steering_step_deg) * w.steering_step_deg
-        return WheelSpeeds(t, "base_link", rpm, counts, math.radians(steer_deg))
+        return [WheelSpeeds(t, "base_link", rpm, counts, math.radians(steer_deg))]
 
     # --- ground truth -----------------------------------------------------------------------
 

@@ -179,6 +179,7 @@ class World:
         self.ground_id = self._make_ground()
         self._cone_ids = self._make_cones()
         self._cached_states: np.ndarray | None = None  # for cone_states_near
+        self._physics_lag_s = 0.0  # simulated time not yet stepped by the physics
         self._cones_moving = np.zeros(len(self._cone_ids), dtype=bool)
         self.car_id = self._make_car()
         start = track.car_start
@@ -328,7 +329,10 @@ class World:
     def step_physics(self, dt: float) -> None:
         """Advance the physics by ``dt`` seconds in fixed steps of ``config.time_step_s``."""
         cfg, cid = self.config, self.client
-        n = max(1, round(dt / cfg.time_step_s))
+        # Whole physics steps only; the remainder carries over so that physics time keeps up.
+        self._physics_lag_s += dt
+        n = int(self._physics_lag_s / cfg.time_step_s + 1e-9)
+        self._physics_lag_s -= n * cfg.time_step_s
         lift = (0.0, 0.0, cfg.car.mass_kg * cfg.gravity_mps2)
         for _ in range(n):
             # the kinematic car does not fall: gravity cancelled at its centre of mass
@@ -403,6 +407,35 @@ class World:
             states[k] = new
         self._cones_moving = moving
         return states.copy()
+
+    def cone_base_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """pybullet's poses of the cones as it reports them: positions (N, 3) of the centres
+        of mass and quaternions (N, 4; x, y, z, w), in track.cones order.
+
+        ``set_cone_base_poses`` on another World of the same Track puts its cones exactly here
+        (used to mirror the cones into a second renderer).
+        """
+        cid = self.client
+        n = len(self._cone_ids)
+        positions = np.zeros((n, 3))
+        quaternions = np.zeros((n, 4))
+        for k, body in enumerate(self._cone_ids):
+            pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+            positions[k] = pos
+            quaternions[k] = quat
+        return positions, quaternions
+
+    def set_cone_base_poses(
+        self, indices: np.ndarray, positions: np.ndarray, quaternions: np.ndarray
+    ) -> None:
+        """Put cones ``indices`` at poses of ``cone_base_poses`` (rows matching ``indices``)."""
+        cid = self.client
+        for k, pos, quat in zip(np.asarray(indices, int), positions, quaternions, strict=True):
+            p.resetBasePositionAndOrientation(
+                self._cone_ids[k], pos.tolist(), quat.tolist(), physicsClientId=cid
+            )
+        if len(indices):
+            self._cached_states = None  # cone_states_near: query every cone again
 
     def car_box(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The car body's centre (3,), rotation (3, 3) and half extents (3,), from pybullet."""
