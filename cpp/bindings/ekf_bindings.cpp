@@ -3,6 +3,8 @@
 // bad values (NaN, time going backwards) are the filter's to count and report.
 #include <algorithm>
 #include <array>
+#include <cmath>
+#include <limits>
 #include <mutex>
 #include <numeric>
 #include <string>
@@ -84,7 +86,10 @@ std::vector<Event> merge(const std::array<Rows, 3>& rows,
       keys.push_back(Key{arrival[static_cast<std::size_t>(k)][i], k, i});
     }
   }
-  std::stable_sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) {
+  // Non-finite arrivals go last (the filter counts them invalid): NaN would break the ordering.
+  const auto finite_end = std::stable_partition(
+      keys.begin(), keys.end(), [](const Key& k) { return std::isfinite(k.arrival); });
+  std::stable_sort(keys.begin(), finite_end, [](const Key& a, const Key& b) {
     return a.arrival < b.arrival || (a.arrival == b.arrival && a.kind < b.kind);
   });
   std::vector<Event> events;
@@ -109,6 +114,7 @@ py::dict stats_to_dict(const ekf::EstimatorStats& s) {
   d["invalid_measurements"] = s.invalid_measurements;
   d["late"] = s.late;
   d["too_old"] = s.too_old;
+  d["too_far_ahead"] = s.too_far_ahead;
   d["before_init"] = s.before_init;
   d["replayed_events"] = s.replayed_events;
   d["numerical_failures"] = s.numerical_failures;
@@ -323,7 +329,8 @@ void define_configs(py::module_& m) {
       .def(py::init<>()) FSAI_FIELD(EkfConfig, imu) FSAI_FIELD(EkfConfig, mount)
           FSAI_FIELD(EkfConfig, vehicle) FSAI_FIELD(EkfConfig, gnss) FSAI_FIELD(EkfConfig, wheels)
               FSAI_FIELD(EkfConfig, steering) FSAI_FIELD(EkfConfig, standstill)
-                  FSAI_FIELD(EkfConfig, initial) FSAI_FIELD(EkfConfig, history_s);
+                  FSAI_FIELD(EkfConfig, initial) FSAI_FIELD(EkfConfig, history_s)
+                      FSAI_FIELD(EkfConfig, max_future_s);
 #undef FSAI_FIELD
 }
 

@@ -1,6 +1,7 @@
 // fsai._core.perception: LiDAR cone detection and tracking. Types in, types out: scans cross as
 // (N, 4) float32 numpy arrays without a copy, cones come back as structured numpy arrays, and
 // the GIL is released while the C++ works.
+#include <cmath>
 #include <cstdint>
 #include <mutex>
 #include <sstream>
@@ -76,8 +77,9 @@ perception::ScanView scan_view(const py::array& points) {
     throw py::type_error("points must be float32, got " + std::string(py::str(points.dtype())) +
                          "; convert with points.astype(np.float32)");
   }
-  if (!(points.flags() & py::array::c_style)) {
-    throw py::value_error("points must be C-contiguous; use np.ascontiguousarray(points)");
+  if (!(points.flags() & py::array::c_style) || !(points.flags() & py::array::aligned)) {
+    throw py::value_error(
+        "points must be C-contiguous and aligned; use np.ascontiguousarray(points)");
   }
   return perception::ScanView(static_cast<const float*>(points.data()),
                               static_cast<std::size_t>(points.shape(0)));
@@ -117,10 +119,12 @@ std::vector<LidarCone> cones_from_array(const py::array& array) {
   const ConeRecord* rows = a.data();
   for (std::size_t i = 0; i < cones.size(); ++i) {
     const ConeRecord& r = rows[i];
-    if (!std::isfinite(r.x) || !std::isfinite(r.y) || r.size_class < 0 || r.size_class > 2) {
+    const bool finite = std::isfinite(r.x) && std::isfinite(r.y) && std::isfinite(r.z) &&
+                        std::isfinite(r.width) && std::isfinite(r.height) &&
+                        std::isfinite(r.range) && std::isfinite(r.confidence);
+    if (!finite || r.num_points < 0 || r.size_class < 0 || r.size_class > 2) {
       throw py::value_error("cones[" + std::to_string(i) +
-                            "] has a non-finite position or a bad "
-                            "size_class");
+                            "] has a non-finite field, a negative num_points or a bad size_class");
     }
     cones[i] = LidarCone{r.x,          r.y,          r.z,
                          r.width,      r.height,     r.range,

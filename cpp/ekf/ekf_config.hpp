@@ -94,7 +94,8 @@ struct EkfConfig {
   SteeringConfig steering;
   StandstillConfig standstill;
   InitialConfig initial;
-  double history_s = 1.0;  // late measurements up to this age are applied at their own time
+  double history_s = 1.0;     // late measurements up to this age are applied at their own time
+  double max_future_s = 1.0;  // a stamp further than this past the newest one is a bad clock
 };
 
 }  // namespace fsai::ekf

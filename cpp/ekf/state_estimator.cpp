@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
@@ -10,6 +11,9 @@
 namespace fsai::ekf {
 
 namespace {
+
+// A bound on the prediction steps between two events, whatever the stamps say.
+constexpr int kMaxPredictSteps = 1000;
 
 constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
 constexpr double kRpmToRadS = 2.0 * 3.14159265358979323846 / 60.0;
@@ -50,6 +54,11 @@ Event wheels_event(double stamp, const std::array<double, 4>& rpm, double steeri
 }
 
 StateEstimator::StateEstimator(const EkfConfig& config) : config_(config) {
+  if (!(config_.imu.max_step_s > 0.0) || !(config_.history_s > 0.0) ||
+      !(config_.max_future_s > 0.0)) {
+    throw std::invalid_argument(
+        "imu.max_step_s, history_s and max_future_s must be positive and finite");
+  }
   const MountConfig& m = config_.mount;
   base_R_imu_ = (Eigen::AngleAxisd(m.imu_yaw_deg * kDegToRad, Eigen::Vector3d::UnitZ()) *
                  Eigen::AngleAxisd(m.imu_pitch_deg * kDegToRad, Eigen::Vector3d::UnitY()) *
@@ -118,6 +127,12 @@ bool StateEstimator::valid(const Event& e) {
 
 Outcome StateEstimator::process(const Event& event) {
   if (!valid(event)) return Outcome::kInvalid;
+  // One sample from a clock gone wrong would otherwise stall the filter in prediction steps
+  // and hold the newest slot, making every good sample after it late.
+  if (current_.initialized && event.stamp > current_.stamp + config_.max_future_s) {
+    ++stats_.too_far_ahead;
+    return Outcome::kInvalid;
+  }
   if (event.kind == EventKind::kImu) {
     if (!(event.stamp > last_imu_stamp_)) {
       ++stats_.imu_out_of_order;
@@ -282,7 +297,9 @@ Outcome StateEstimator::apply_wheels(const Event& e, Estimate* s) {
 void StateEstimator::predict_to(double stamp, Estimate* s) {
   const double dt = stamp - s->stamp;
   if (!(dt > 0.0)) return;
-  const int steps = std::max(1, static_cast<int>(std::ceil(dt / config_.imu.max_step_s - 1e-9)));
+  const double wanted = std::ceil(dt / config_.imu.max_step_s - 1e-9);
+  const int steps =
+      static_cast<int>(std::clamp(wanted, 1.0, static_cast<double>(kMaxPredictSteps)));
   const double h = dt / steps;
   ImuInput u = s->input;
   if (!s->has_input) u = ImuInput{0.0, 0.0, s->x(kR) + s->x(kBg)};

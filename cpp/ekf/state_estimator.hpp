@@ -68,6 +68,7 @@ struct EstimatorStats {
   std::int64_t invalid_measurements = 0;
   std::int64_t late = 0;
   std::int64_t too_old = 0;
+  std::int64_t too_far_ahead = 0;  // stamps beyond max_future_s past the newest: dropped
   std::int64_t before_init = 0;
   std::int64_t replayed_events = 0;
   std::int64_t numerical_failures = 0;

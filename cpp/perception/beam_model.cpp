@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace fsai::perception {
 
@@ -22,6 +24,10 @@ BeamModel::BeamModel(const SensorModel& sensor)
 }
 
 float BeamModel::ring_height(int ring, float range_m, float sensor_height_m) const {
+  if (ring < 0 || ring >= channels()) {
+    throw std::out_of_range("ring " + std::to_string(ring) + " outside 0.." +
+                            std::to_string(channels() - 1));
+  }
   return sensor_height_m + range_m * tan_elevation_[static_cast<std::size_t>(ring)];
 }
 

@@ -14,6 +14,7 @@ class BeamModel {
   explicit BeamModel(const SensorModel& sensor);
 
   // Height above flat ground (m) at which ring `ring` crosses horizontal range `range_m`.
+  // Throws std::out_of_range for a ring outside 0..channels() - 1.
   float ring_height(int ring, float range_m, float sensor_height_m) const;
 
   // Returns expected on a cone at `range_m` from rings crossing it between `min_height_m`

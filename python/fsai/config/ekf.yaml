@@ -15,6 +15,7 @@ navsat:
 
 ekf:
   history_s: 1.0  # late measurements up to this age are applied at their own stamp
+  max_future_s: 1.0  # a stamp further than this past the newest is a bad clock: dropped
   imu:
     accel_noise_mps2_rthz: 0.05
     gyro_noise_rad_s_rthz: 0.003

@@ -160,6 +160,7 @@ class StateEstimator:
             "imu_gaps": "gaps in the IMU stream bridged",
             "invalid_measurements": "invalid measurements dropped",
             "too_old": "measurements older than the history dropped",
+            "too_far_ahead": "measurements stamped too far past the newest dropped",
             "before_init": "measurements before the first good fix ignored",
             "numerical_failures": "numerical failures caught",
             "gnss_position_rejected": "GNSS positions rejected by the gate",
