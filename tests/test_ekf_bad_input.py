@@ -108,7 +108,7 @@ def test_packaged_yaml_states_every_cpp_default():
     defaults = core.EkfConfig()
     _same(data, defaults, "ekf")
     assert set(data) == _fields(defaults) - {"mount"}
-    for section in set(data) - {"history_s"}:
+    for section in set(data) - {"history_s", "max_future_s"}:
         assert set(data[section]) == _fields(getattr(defaults, section)), section
     _, mounts = load_static_mounts()
     mount = core.MountConfig()
@@ -132,3 +132,18 @@ def test_override_and_bad_files(tmp_path: Path):
         path.write_text(text)
         with pytest.raises(ConfigError, match=message):
             load_ekf_settings(path)
+
+
+def test_a_stamp_from_a_broken_clock_is_dropped_not_replayed():
+    est = core.StateEstimator(load_ekf_settings().ekf)
+    est.initialize(0.0, np.zeros(9), np.eye(9) * 0.01)
+    accel, gyro = np.array([0.0, 0.0, 9.81]), np.zeros(3)
+    for k in range(1, 11):
+        est.add_imu(0.01 * k, accel, gyro)
+    est.add_imu(1.0e7, accel, gyro)  # a clock gone wrong: dropped at once and counted
+    for k in range(11, 21):
+        est.add_imu(0.01 * k, accel, gyro)
+    stats = est.stats
+    assert stats["too_far_ahead"] == 1
+    assert stats["imu_out_of_order"] == 0  # the good samples after it were not made late
+    assert np.all(np.isfinite(est.state))

@@ -77,7 +77,8 @@ perception::ScanView scan_view(const py::array& points) {
     throw py::type_error("points must be float32, got " + std::string(py::str(points.dtype())) +
                          "; convert with points.astype(np.float32)");
   }
-  if (!(points.flags() & py::array::c_style) || !(points.flags() & py::array::aligned)) {
+  const auto address = reinterpret_cast<std::uintptr_t>(points.data());
+  if (!(points.flags() & py::array::c_style) || address % alignof(float) != 0) {
     throw py::value_error(
         "points must be C-contiguous and aligned; use np.ascontiguousarray(points)");
   }
