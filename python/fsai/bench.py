@@ -21,6 +21,7 @@ STAGES = {
     "lidar": "LiDAR cone detection: C++ against the paper's method",
     "ekf": "State estimation EKF: accuracy on simulated drives, C++ against filterpy",
     "sim": "Simulator: real-time factor with and without stereo, fast LiDAR against ray tests",
+    "can": "ADS-DV CAN loop: AI2VCU rate, jitter, CPU and round trip on the virtual bus",
 }
 
 
