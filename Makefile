@@ -20,7 +20,7 @@ BENCH_OUT ?= build/bench
 help:
 	@echo "make demo     install if needed, then a LiDAR cone detection demo on a synthetic scan"
 	@echo "make test     install if needed, then lint, GoogleTest (ctest) and pytest"
-	@echo "make bench    install if needed, then python -m fsai.bench (JSON in $(BENCH_OUT))"
+	@echo "make bench    install if needed, then every python -m fsai.bench stage (JSON in $(BENCH_OUT))"
 	@echo "make profile  the LiDAR hot path under callgrind, top functions printed"
 	@echo "make install  Debian packages, $(VENV), and fsai installed editable with its dev extras"
 	@echo "make lint     ruff and clang-format checks;  make format  rewrite in place"
@@ -42,8 +42,8 @@ apt:
 $(STAMP): pyproject.toml CMakeLists.txt cpp/CMakeLists.txt
 	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.8" "pybind11>=2.10" "cmake>=3.18" ninja
-	$(PY) -m pip install -q --no-build-isolation -e ".[dev]"
+	$(PY) -m pip install -q "scikit-build-core>=0.8,<2" "pybind11>=2.10,<4" "cmake>=3.18,<5" "ninja<2"
+	$(PY) -m pip install -q --no-build-isolation -Ccmake.define.FSAI_WERROR=ON -e ".[dev]"
 	@touch $@
 
 demo: install
@@ -71,8 +71,7 @@ pytest: install
 test: lint ctest pytest
 
 bench: install
-	@mkdir -p $(BENCH_OUT)
-	$(PY) -m fsai.bench lidar --json $(BENCH_OUT)/lidar.json
+	$(PY) -m fsai.bench --json-dir $(BENCH_OUT)
 
 # The LiDAR hot path alone (C++, RelWithDebInfo) under callgrind on benchmark scans.
 profile: install

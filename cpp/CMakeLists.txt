@@ -14,6 +14,7 @@ else()
 endif()
 option(FSAI_BUILD_TESTS "Build the GoogleTest suites" ${fsai_top_level})
 option(FSAI_BUILD_TOOLS "Build the C++ command-line tools (scan replay for profiling)" ${fsai_top_level})
+option(FSAI_WERROR "Treat warnings as errors in fsai's own code (on for development and CI)" ON)
 
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

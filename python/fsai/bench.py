@@ -1,7 +1,9 @@
-"""`python -m fsai.bench STAGE [--json FILE]`: the stack's benchmarks, each against its baseline.
+"""`python -m fsai.bench [STAGE]`: the stack's benchmarks, each against its baseline.
 
+    python -m fsai.bench [--json-dir DIR]          every stage, one STAGE.json each
     python -m fsai.bench lidar [--json FILE] [--scans N] [--repeat R] [--seed S]
     python -m fsai.bench lidar --dump-scans FILE   (scans for the C++ replay tool)
+    python -m fsai.bench ekf | sim | can [--json FILE]   (see each one's --help)
 
 Each stage is a module fsai.benchmarks.<stage> with `add_arguments(parser)` and
 `run_from_args(args) -> dict | None` (a flat result, or None when it only wrote files).
@@ -46,29 +48,42 @@ def print_table(title: str, result: dict[str, object]) -> None:
         print(f"  {key:<{width}}  {text}")
 
 
+def _run_stage(stage: str, module, args: argparse.Namespace, json_path: Path | None) -> None:
+    result = module.run_from_args(args)
+    if result is None:
+        return
+    result["date"] = date.today().isoformat()
+    result["machine"] = _machine()
+    print_table(f"{stage}: {STAGES[stage]}", result)
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(result, indent=2) + "\n")
+        print(f"wrote {json_path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m fsai.bench", description=__doc__.split("\n")[0]
     )
-    sub = parser.add_subparsers(dest="stage", required=True)
-    modules = {}
+    parser.add_argument(
+        "--json-dir", type=Path, help="with no stage: write STAGE.json for every stage here"
+    )
+    sub = parser.add_subparsers(dest="stage")
+    modules, parsers = {}, {}
     for stage, help_text in STAGES.items():
         module = importlib.import_module(f"fsai.benchmarks.{stage}")
         stage_parser = sub.add_parser(stage, help=help_text)
         stage_parser.add_argument("--json", type=Path, help="write the flat result object here")
         module.add_arguments(stage_parser)
-        modules[stage] = module
+        modules[stage], parsers[stage] = module, stage_parser
     args = parser.parse_args(argv)
-    result = modules[args.stage].run_from_args(args)
-    if result is None:
+    if args.stage is not None:
+        _run_stage(args.stage, modules[args.stage], args, args.json)
         return 0
-    result["date"] = date.today().isoformat()
-    result["machine"] = _machine()
-    print_table(f"{args.stage}: {STAGES[args.stage]}", result)
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
-        print(f"wrote {args.json}")
+    for stage, module in modules.items():  # every stage with its default options
+        stage_args = parsers[stage].parse_args([])
+        json_path = None if args.json_dir is None else args.json_dir / f"{stage}.json"
+        _run_stage(stage, module, stage_args, json_path)
     return 0
 
 
