@@ -17,7 +17,7 @@ from fsai.msgs import GnssFix, ImuSample, PointCloud, WheelSpeeds
 from fsai.sim.camera_sensor import StereoCamera, StereoCapture
 from fsai.sim.inertial_sensors import GnssModel, ImuModel, WheelModel, gnss_measure, imu_measure
 from fsai.sim.lidar_sensor import LidarSensor
-from fsai.sim.referee import Referee, RefereeState
+from fsai.sim.referee import Referee, RefereeConfig, RefereeState
 from fsai.sim.scripted_drive import TrueState
 from fsai.sim.sensor_config import SensorsConfig, load_sensors_config
 from fsai.sim.track import Pose, Track
@@ -105,8 +105,15 @@ class Simulator:
 
     # --- set-up -----------------------------------------------------------------------------
 
-    def reset(self, track: Track, seed: int = 0, event: str | None = None) -> VehicleState:
-        """Builds the world for `track` and puts the car at its start pose, at rest."""
+    def reset(
+        self,
+        track: Track,
+        seed: int = 0,
+        event: str | None = None,
+        referee: RefereeConfig | None = None,
+    ) -> VehicleState:
+        """Builds the world for `track` and puts the car at its start pose, at rest; the referee
+        judges `event` (the track's own when None) with `referee` (timeouts, laps, penalties)."""
         self.close()
         cfg = self.config
         if cfg.gnss_preset not in ("rtk", "standard"):
@@ -121,7 +128,7 @@ class Simulator:
             else None
         )
         self.gnss_model = GnssModel.rtk() if cfg.gnss_preset == "rtk" else GnssModel.standard()
-        self.referee = Referee(track, event=event)
+        self.referee = Referee(track, event=event, config=referee)
         self.time_s = 0.0
         self.state = self.vehicle.reset(track.car_start)
         self._gyro_walk = 0.0

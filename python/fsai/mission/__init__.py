@@ -1,0 +1,40 @@
+"""Missions: the state machines of the FS-AI events and inspections, by name."""
+
+from __future__ import annotations
+
+from fsai.mission.base import Mission, MissionConfig, MissionDecision, MissionInput, Phase
+from fsai.mission.dynamic import Acceleration, Autocross, Skidpad, Trackdrive
+from fsai.mission.laps import LapCounter, StartLine, line_from_cones, line_through_pose
+from fsai.mission.static import EbsTest, InspectionA, InspectionB
+
+MISSIONS: dict[str, type[Mission]] = {
+    "acceleration": Acceleration,
+    "skidpad": Skidpad,
+    "autocross": Autocross,
+    "trackdrive": Trackdrive,
+    "inspection": InspectionA,
+    "inspection-b": InspectionB,
+    "ebs-test": EbsTest,
+}
+DEFAULT_LAPS = {"trackdrive": 10, "autocross": 1, "skidpad": 4, "acceleration": 1}
+# The referee's event for each mission (inspections are judged as a trackdrive that never ends).
+REFEREE_EVENT = {
+    "acceleration": "acceleration", "skidpad": "skidpad", "autocross": "autocross",
+    "trackdrive": "trackdrive", "inspection": "trackdrive", "inspection-b": "trackdrive",
+    "ebs-test": "trackdrive",
+}  # fmt: skip
+
+
+def make_mission(name: str, config: MissionConfig | None = None) -> Mission:
+    """The mission called `name` (one of :data:`MISSIONS`)."""
+    if name not in MISSIONS:
+        raise ValueError(f"unknown mission {name!r}; expected one of {', '.join(MISSIONS)}")
+    return MISSIONS[name](config)
+
+
+__all__ = [
+    "DEFAULT_LAPS", "MISSIONS", "REFEREE_EVENT", "Acceleration", "Autocross", "EbsTest",
+    "InspectionA", "InspectionB", "LapCounter", "Mission", "MissionConfig", "MissionDecision",
+    "MissionInput", "Phase", "Skidpad", "StartLine", "Trackdrive", "line_from_cones",
+    "line_through_pose", "make_mission",
+]  # fmt: skip

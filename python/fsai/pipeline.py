@@ -1,0 +1,351 @@
+"""The stack in one object: sensor readings in, a vehicle command out, once per control cycle.
+
+Per cycle (100 Hz): the EKF takes the cycle's IMU samples, GNSS fixes and wheel speeds
+(odom -> base_link); each LiDAR scan is detected and tracked into cones in odom; after each scan
+the planner builds a local centre path from the tracked cones around the car and the speed
+profile along it; the mission decides its phase, speed cap and stop; pure pursuit steers along
+the path (in base_link) and the speed controller turns the target speed into torque or brake.
+
+A watchdog stops the car when it cannot go on: a sensor stale for longer than its limit, no path
+for longer than ``no_path_s``, the estimator not starting or giving non-finite values. It brakes
+to rest and keeps the reason in :attr:`Pipeline.fault`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from fsai.control import PurePursuit, SpeedController, load_control_settings, path_to_base_link
+from fsai.estimation import StateEstimator, load_ekf_settings
+from fsai.frames import planar_transform
+from fsai.mission import Mission, MissionDecision, MissionInput, Phase
+from fsai.msgs import (
+    ConeArray,
+    GnssFix,
+    ImuSample,
+    PointCloud,
+    Pose2D,
+    TrackedConeArray,
+    WheelSpeeds,
+)
+from fsai.perception.lidar import SIZE_LARGE, ConeTracker, LidarConeDetector
+from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
+from fsai.sim.vehicle import VehicleCommand
+
+UNKNOWN_CLASS, BIG_ORANGE_CLASS = 4, 3
+
+
+class Readings(Protocol):
+    """What the sensors delivered in one cycle (the simulator's SensorReadings has these)."""
+
+    lidar: list[tuple[PointCloud, np.ndarray]]
+    imu: list[ImuSample]
+    gnss: list[GnssFix]
+    wheels: list[WheelSpeeds]
+
+
+@dataclass
+class PipelineConfig:
+    """The stack's own numbers (times in s, distances in m, speeds in m/s)."""
+
+    cone_radius_m: float = 30.0  # tracked cones within this distance feed the planner
+    stale_s: dict[str, float] = field(
+        default_factory=lambda: {"imu": 0.5, "lidar": 0.5, "wheels": 0.5, "gnss": 1.0}
+    )
+    no_path_s: float = 0.5  # driving without a path for longer stops the car
+    estimator_start_s: float = 2.0  # the EKF must have started by then
+    stop_decel_mps2: float = 3.0  # the controlled stop's deceleration
+    stop_margin_m: float = 1.0  # aim to be at rest this much before the stop point
+    hold_brake_pct: float = 30.0  # at rest
+    abort_brake_pct: float = 60.0  # a fault: brake to rest
+    ebs_brake_pct: float = 100.0
+    path_ahead_m: float = 30.0  # of the path, the part handed to pure pursuit
+    path_end_speed_mps: float = 3.0  # the speed profile's speed at the end of the seen path
+    speed_preview_s: float = 0.2  # the target speed is the profile's this far ahead
+    stuck_s: float = 5.0  # wanting to move but at rest this long: the car is stuck
+    path: PathConfig = field(default_factory=PathConfig)
+    profile: SpeedProfileConfig = field(
+        default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=5.0, max_speed_mps=10.0)
+    )
+
+
+@dataclass
+class CycleInfo:
+    """What the stack did in the last cycle, for the log and the report."""
+
+    stamp: float = 0.0
+    pose: Pose2D | None = None
+    cones: ConeArray | None = None  # the last scan's detections (base_link)
+    tracks: TrackedConeArray | None = None  # the confirmed tracked cones (odom)
+    path_odom: np.ndarray | None = None
+    target_speed_mps: float = 0.0
+    speed_mps: float = 0.0
+    steering_rad: float = 0.0
+    decision: MissionDecision | None = None
+    new_scan: bool = False
+    cloud: PointCloud | None = None
+
+
+def path_ahead(path: np.ndarray, closed: bool, x: float, y: float, length_m: float) -> np.ndarray:
+    """The indices of a path from its point nearest (x, y) onwards, `length_m` long (wrapping
+    when closed)."""
+    n = len(path)
+    i = int(np.argmin(np.hypot(path[:, 0] - x, path[:, 1] - y)))
+    idx = (np.arange(i, i + n) % n) if closed else np.arange(i, n)
+    if len(idx) < 2:
+        return np.arange(max(n - 2, 0), n)
+    steps = np.hypot(*np.diff(path[idx], axis=0).T)
+    m = int(np.searchsorted(np.cumsum(steps), length_m)) + 2
+    return idx[:m]
+
+
+def centre_path_of(xy: np.ndarray, closed: bool) -> CentrePath:
+    """A CentrePath (arc length, heading, curvature) of a reference path given as points."""
+    pts = np.vstack([xy, xy[:1]]) if closed else xy
+    d = np.diff(pts, axis=0)
+    step = np.hypot(d[:, 0], d[:, 1])
+    s = np.concatenate([[0.0], np.cumsum(step)])[: len(xy)]
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    heading = heading if closed else np.append(heading, heading[-1])
+    dh = np.diff(np.unwrap(np.append(heading, heading[0] if closed else heading[-1])))
+    curvature = dh / np.maximum(np.append(step, step[-1])[: len(xy)], 1e-6)
+    zeros = np.zeros(len(xy))
+    return CentrePath(xy, s, heading[: len(xy)], curvature[: len(xy)], zeros, zeros, closed)
+
+
+class Pipeline:
+    """The whole stack, stepped once per control cycle.
+
+    Parameters
+    ----------
+    mission
+        The mission's state machine.
+    start_yaw_rad
+        The car's heading on the grid in odom (ENU): the EKF starts with it.
+    datum
+        The GNSS datum (lat, lon deg, alt m) odom is anchored at; None: the first fix.
+    config
+        The stack's own numbers.
+    """
+
+    def __init__(
+        self,
+        mission: Mission,
+        start_yaw_rad: float = 0.0,
+        datum: tuple[float, float, float] | None = None,
+        config: PipelineConfig | None = None,
+    ) -> None:
+        self.mission = mission
+        self.config = config or PipelineConfig()
+        settings = load_ekf_settings()
+        settings.ekf.initial.yaw_deg = math.degrees(start_yaw_rad)
+        if datum is not None:
+            nav = settings.navsat
+            nav.datum_from_first_fix = False
+            nav.datum_latitude_deg, nav.datum_longitude_deg, nav.datum_altitude_m = datum
+        self.estimator = StateEstimator(settings)
+        self.detector = LidarConeDetector()
+        self.tracker = ConeTracker(self.detector.settings)
+        control = load_control_settings()
+        self.pure_pursuit = PurePursuit(control)
+        self.speed_controller = SpeedController(control)
+        self.fault: str | None = None
+        self.info = CycleInfo()
+        self._last = {name: 0.0 for name in self.config.stale_s}
+        self._t = 0.0
+        self._dt = 0.01
+        self._path: CentrePath | None = None
+        self._speeds: np.ndarray | None = None
+        self._path_t = -1.0
+        self._ref_key: tuple | None = None
+        self._ref: tuple[CentrePath, np.ndarray] | None = None  # a mission's path, its speeds
+        self._pose: Pose2D | None = None
+        self._tracks: TrackedConeArray | None = None
+        self._still_since: float | None = None
+
+    # --- the cycle -------------------------------------------------------------------------
+
+    def step(self, readings: Readings, now_s: float) -> VehicleCommand:
+        """One control cycle at time `now_s`; the command to send."""
+        self._dt = min(max(now_s - self._t, 1e-3), 0.1)
+        self._t = now_s
+        info = self.info = CycleInfo(stamp=now_s)
+        self._estimate(readings)
+        for cloud, _labels in readings.lidar:
+            self._perceive(cloud)
+        info.tracks = self._tracks
+        pose = self._pose
+        info.pose = pose
+        speed = math.hypot(pose.vx, pose.vy) if pose is not None else 0.0
+        info.speed_mps = speed
+        self._watchdog(speed)
+        if self.fault is not None:
+            self.mission.abort()
+        ready = pose is not None and self._path is not None and self.fault is None
+        x, y, yaw = (pose.x, pose.y, pose.yaw) if pose is not None else (0.0, 0.0, 0.0)
+        decision = self.mission.update(
+            MissionInput(now_s, x, y, yaw, speed, ready, self._big_cones())
+        )
+        info.decision = decision
+        return self._act(decision, speed)
+
+    def _estimate(self, readings: Readings) -> None:
+        for sample in readings.imu:
+            self._last["imu"] = sample.stamp
+            pose = self.estimator.add_imu(sample)
+            if pose is not None:
+                self._pose = pose
+        for fix in readings.gnss:
+            self._last["gnss"] = fix.stamp
+            self.estimator.add_gnss(fix)
+        for wheels in readings.wheels:
+            self._last["wheels"] = wheels.stamp
+            self.estimator.add_wheels(wheels)
+
+    def _perceive(self, cloud: PointCloud) -> None:
+        self._last["lidar"] = cloud.stamp
+        cones = self.detector.detect(cloud)
+        self.info.cones, self.info.cloud, self.info.new_scan = cones, cloud, True
+        if self._pose is None:
+            return
+        p = self._pose
+        self._tracks = self.tracker.update(cones, planar_transform(p.x, p.y, p.yaw))
+        self._plan(self._tracks, p)
+
+    def _plan(self, tracks: TrackedConeArray, p: Pose2D) -> None:
+        """The local centre path from the tracked cones around the car, and its speeds."""
+        t = tracks.tracks
+        xy = np.column_stack([t["x_odom"], t["y_odom"]]).astype(np.float64)
+        near = np.hypot(xy[:, 0] - p.x, xy[:, 1] - p.y) <= self.config.cone_radius_m
+        # LiDAR cones carry no colour: big ones are big orange, the rest unknown.
+        classes = np.where(t["size_class"] == SIZE_LARGE, BIG_ORANGE_CLASS, UNKNOWN_CLASS)
+        path = plan_path(xy[near], classes[near], (p.x, p.y, p.yaw), self.config.path)
+        if path is None or len(path.xy) < 2:
+            return
+        speed = math.hypot(p.vx, p.vy)
+        self._path, self._path_t = path, self._t
+        self._speeds = speed_profile(path, self.config.profile, v_start_mps=speed,
+                                     v_end_mps=self.config.path_end_speed_mps)  # fmt: skip
+
+    def _big_cones(self) -> np.ndarray:
+        if self._tracks is None:
+            return np.zeros((0, 2))
+        t = self._tracks.tracks[self._tracks.tracks["size_class"] == SIZE_LARGE]
+        return np.column_stack([t["x_odom"], t["y_odom"]]).astype(np.float64)
+
+    def _watchdog(self, speed: float) -> None:
+        if self.fault is not None:
+            return
+        cfg = self.config
+        for name, limit in cfg.stale_s.items():
+            if self._t - self._last[name] > limit:
+                self.fault = f"{name} stale: nothing for {self._t - self._last[name]:.2f} s"
+                return
+        if self._pose is None:
+            if self._t > cfg.estimator_start_s:
+                self.fault = "the state estimator has not started (no good GNSS fix)"
+            return
+        p = self._pose
+        if not all(math.isfinite(v) for v in (p.x, p.y, p.yaw, p.vx, p.vy)):
+            self.fault = "the state estimator gave non-finite values"
+            return
+        phase = self.mission.phase
+        if phase in (Phase.DRIVE, Phase.STOP) and self._t - self._path_t > cfg.no_path_s:
+            self.fault = f"no path for {self._t - max(self._path_t, 0.0):.2f} s"
+            return
+        wants = phase is Phase.DRIVE and self.info.target_speed_mps > 1.0
+        if wants and speed < 0.3:
+            self._still_since = self._t if self._still_since is None else self._still_since
+            if self._t - self._still_since > cfg.stuck_s:
+                self.fault = f"the car is stuck: at rest for {cfg.stuck_s:g} s while driving"
+        else:
+            self._still_since = None
+
+    # --- acting ----------------------------------------------------------------------------
+
+    def _act(self, d: MissionDecision, speed: float) -> VehicleCommand:
+        cfg, info = self.config, self.info
+        if d.emergency_brake:
+            return VehicleCommand(0.0, math.degrees(self.info.steering_rad), cfg.ebs_brake_pct)
+        if d.phase is Phase.ABORTED:
+            steer = self._steer(speed) if speed > 0.5 else 0.0
+            return VehicleCommand(0.0, math.degrees(steer), cfg.abort_brake_pct)
+        if d.steering_rad is not None:
+            target = d.drive_speed_mps or 0.0
+            info.target_speed_mps = target
+            u = self.speed_controller.compute(target, 0.0, speed, self._dt)
+            info.steering_rad = d.steering_rad
+            self.pure_pursuit.reset(d.steering_rad)
+            return VehicleCommand(u.axle_torque_nm, math.degrees(d.steering_rad), u.brake_pct)
+        self._use_reference(d)
+        if (
+            self._active()[0] is None
+            or self._pose is None
+            or d.phase
+            in (
+                Phase.WAIT,
+                Phase.FINISHED,
+            )
+        ):
+            self.speed_controller.reset()
+            return VehicleCommand(0.0, 0.0, cfg.hold_brake_pct)
+        target, accel = self._target_speed(d, speed)
+        info.target_speed_mps = target
+        steer = self._steer(speed)
+        u = self.speed_controller.compute(target, accel, speed, self._dt)
+        return VehicleCommand(u.axle_torque_nm, math.degrees(steer), u.brake_pct)
+
+    def _use_reference(self, d: MissionDecision) -> None:
+        """A mission's reference path (skidpad) replaces the planner's while it is given."""
+        if d.path_odom is None:
+            self._ref = None
+            return
+        key = (len(d.path_odom), float(d.path_odom[0, 0]), float(d.path_odom[0, 1]), d.path_closed)
+        if key != self._ref_key or self._ref is None:
+            self._ref_key = key
+            path = centre_path_of(np.asarray(d.path_odom, dtype=np.float64), d.path_closed)
+            speeds = speed_profile(path, self.config.profile, v_start_mps=0.0, v_end_mps=None)
+            self._ref = (path, speeds)
+        self._path_t = self._t
+
+    def _active(self) -> tuple[CentrePath | None, np.ndarray | None]:
+        """The path to follow and its speeds: the mission's, else the planner's."""
+        if self._ref is not None:
+            return self._ref
+        return self._path, self._speeds
+
+    def _steer(self, speed: float) -> float:
+        """Pure pursuit along the part of the path ahead of the car."""
+        p, path = self._pose, self._active()[0]
+        if p is None or path is None:
+            return 0.0
+        idx = path_ahead(path.xy, path.closed, p.x, p.y, self.config.path_ahead_m)
+        local = path.xy[idx]
+        self.info.path_odom = local
+        cmd = self.pure_pursuit.compute(path_to_base_link(local, p), speed, self._dt)
+        self.info.steering_rad = cmd.steering_rad
+        return cmd.steering_rad
+
+    def _target_speed(self, d: MissionDecision, speed: float) -> tuple[float, float]:
+        """The profile's speed a little ahead of the car (and its acceleration), capped by the
+        mission and by the controlled stop."""
+        p, (path, v) = self._pose, self._active()
+        assert p is not None and path is not None and v is not None
+        idx = path_ahead(path.xy, path.closed, p.x, p.y, self.config.path_ahead_m)
+        ds = float(np.median(np.diff(path.s))) if len(path.s) > 1 else 0.5
+        k = min(round(speed * self.config.speed_preview_s / max(ds, 1e-3)), len(idx) - 2)
+        j, j1 = idx[max(k, 0)], idx[max(k, 0) + 1]
+        target = float(v[j])
+        accel = (float(v[j1]) ** 2 - target**2) / (2.0 * max(ds, 1e-3))
+        if target > d.max_speed_mps:
+            target, accel = d.max_speed_mps, 0.0
+        if d.stop_in_m is not None:
+            room = max(d.stop_in_m - self.config.stop_margin_m, 0.0)
+            v_stop = math.sqrt(2.0 * self.config.stop_decel_mps2 * room)
+            if v_stop < target:
+                target, accel = v_stop, -self.config.stop_decel_mps2 if room > 0 else 0.0
+        return max(target, 0.0), accel

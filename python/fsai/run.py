@@ -1,0 +1,232 @@
+"""`python -m fsai.run`: the main job. A simulated event with the whole stack in the loop.
+
+With no arguments: a headless trackdrive on a built-in track. The loop steps the simulator and
+the stack at 100 Hz (10 ms), shows a live progress line, and at the end prints a summary and
+writes a run folder: report.json, report.md, trajectory.png, speed.png and run.mcap (Foxglove).
+A run that cannot go on (a stack fault, the car stuck, a referee DNF, the time limit) brakes the
+car to rest, says why, and still writes the report, with finished false.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fsai.mission import DEFAULT_LAPS, MISSIONS, REFEREE_EVENT, MissionConfig, make_mission
+from fsai.pipeline import Pipeline, PipelineConfig
+from fsai.sim.referee import RefereeConfig
+from fsai.sim.simulator import SimConfig, Simulator
+from fsai.sim.track_io import builtin_tracks, load_track
+from fsai.sim.vehicle import VehicleCommand
+from fsai.viz.mcap_log import McapLog
+from fsai.viz.plots import plot_speed, plot_trajectory
+from fsai.viz.report import RunRecord, build_report, write_report
+
+DEFAULT_TRACK = "eufs_small_track"
+DEFAULT_TRACKS = {"acceleration": "eufs_acceleration", "skidpad": "eufs_skidpad"}
+
+
+@dataclass
+class RunOptions:
+    """What `python -m fsai.run` was asked to do."""
+
+    mission: str = "trackdrive"
+    track: str | None = None  # a built-in name or a CSV path; None: the mission's default
+    laps: int | None = None  # None: the mission's default (trackdrive 10)
+    seed: int = 0
+    out: Path | None = None  # the run folder; None: runs/<mission>-<track>-<seed>
+    gui: bool = False
+    sensors: tuple[str, ...] = ("lidar",)
+    gnss: str = "rtk"
+    max_time_s: float | None = None  # sim time limit; None: from the event
+    dt_s: float = 0.01
+    progress: bool = True
+    max_speed_mps: float | None = None
+    extra: dict[str, float] = field(default_factory=dict)  # mission-specific numbers
+    pipeline: PipelineConfig | None = None  # the stack's numbers; None: the defaults
+
+
+def parse_args(argv: list[str] | None = None) -> RunOptions:
+    """The command line as :class:`RunOptions`."""
+    p = argparse.ArgumentParser(prog="python -m fsai.run", description=__doc__.splitlines()[0])
+    p.add_argument("--mission", default="trackdrive", choices=sorted(MISSIONS))
+    p.add_argument("--track", default=None,
+                   help=f"built-in name or CSV path (default {DEFAULT_TRACK}; built-in: "
+                        f"{', '.join(builtin_tracks())})")  # fmt: skip
+    p.add_argument("--laps", type=int, default=None, help="laps (default: trackdrive 10)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=None, help="run folder (default runs/...)")
+    p.add_argument("--gui", action="store_true", help="the pybullet window")
+    p.add_argument("--sensors", default="lidar",
+                   help="comma list of lidar, camera (camera: rendered, not used by the stack "
+                        "until fusion lands)")  # fmt: skip
+    p.add_argument("--gnss", default="rtk", choices=("rtk", "standard"))
+    p.add_argument("--max-time", type=float, default=None, help="sim time limit (s)")
+    p.add_argument("--max-speed", type=float, default=None, help="speed cap (m/s)")
+    p.add_argument("--no-progress", action="store_true", help="no live progress line")
+    a = p.parse_args(argv)
+    sensors = tuple(s.strip() for s in a.sensors.split(",") if s.strip())
+    bad = set(sensors) - {"lidar", "camera"}
+    if bad or "lidar" not in sensors:
+        p.error(f"--sensors: a comma list of lidar (required) and camera, got {a.sensors!r}")
+    if a.laps is not None and a.laps < 1:
+        p.error("--laps must be at least 1")
+    return RunOptions(mission=a.mission, track=a.track, laps=a.laps, seed=a.seed, out=a.out,
+                      gui=a.gui, sensors=sensors, gnss=a.gnss, max_time_s=a.max_time,
+                      progress=not a.no_progress, max_speed_mps=a.max_speed)  # fmt: skip
+
+
+class Progress:
+    """The live progress line: one terminal line, rewritten (a plain line now and then when the
+    output is not a terminal)."""
+
+    def __init__(self, enabled: bool, stream=sys.stderr) -> None:
+        self.enabled, self.stream = enabled, stream
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self._last_wall = -1e9
+
+    def show(self, text: str, force: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if not force and now - self._last_wall < (0.25 if self.tty else 10.0):
+            return
+        self._last_wall = now
+        if self.tty:
+            self.stream.write("\r\033[K" + text)
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def done(self) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _time_limit(opts: RunOptions, laps: int) -> float:
+    if opts.max_time_s is not None:
+        return opts.max_time_s
+    if opts.mission in ("inspection", "inspection-b", "ebs-test"):
+        return 60.0
+    return min(120.0 + 120.0 * laps, RefereeConfig().total_timeout_s)
+
+
+def run(opts: RunOptions) -> dict:
+    """Runs one event; returns the report (also written to the run folder)."""
+    mission_name = opts.mission
+    track_name = opts.track or DEFAULT_TRACKS.get(mission_name, DEFAULT_TRACK)
+    laps = opts.laps or DEFAULT_LAPS.get(mission_name, 1)
+    event = REFEREE_EVENT[mission_name]
+    track = load_track(track_name, event=event)
+    out = opts.out or Path("runs") / f"{mission_name}-{track.name}-{opts.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+
+    mcfg = MissionConfig(laps=laps, extra=dict(opts.extra))
+    if opts.max_speed_mps is not None:
+        mcfg.max_speed_mps = opts.max_speed_mps
+    mission = make_mission(mission_name, mcfg)
+    sim_cfg = SimConfig(lidar="lidar" in opts.sensors, camera="camera" in opts.sensors,
+                        gnss_preset=opts.gnss, gui=opts.gui)  # fmt: skip
+    sim = Simulator(sim_cfg)
+    record = RunRecord(mission=mission_name, track=track.name, seed=opts.seed, laps_target=laps)
+    progress = Progress(opts.progress)
+    log = McapLog(out / "run.mcap")
+    wall0 = time.monotonic()
+    try:
+        # The referee judges the number of laps asked for.
+        sim.reset(track, seed=opts.seed, event=event, referee=RefereeConfig(trackdrive_laps=laps))
+        start = track.car_start
+        pipeline = Pipeline(mission, start_yaw_rad=start.yaw, datum=sim_cfg.datum,
+                            config=opts.pipeline or PipelineConfig())  # fmt: skip
+        log.write_static(track, pipeline.detector.settings.base_T_lidar)
+        limit = _time_limit(opts, laps)
+        command = VehicleCommand(0.0, 0.0, pipeline.config.hold_brake_pct)
+        end_reason = ""
+        settle_until: float | None = None
+        while True:
+            readings = sim.step(command, opts.dt_s)
+            t = sim.time_s
+            command = pipeline.step(readings, t)
+            ref = sim.referee_state
+            record.add(t, sim.state, pipeline.info, command, ref)
+            log.write_cycle(t, sim.state, pipeline.info, command)
+            d = pipeline.info.decision
+            wall = time.monotonic() - wall0
+            lap_now = laps if ref.finished else min(ref.laps + 1, laps)
+            progress.show(
+                f"{mission_name} | lap {lap_now}/{laps}"
+                f" | {sim.state.speed:5.2f} m/s | cones hit {ref.doo_count} | "
+                f"t {t:6.1f} s | RTF {t / max(wall, 1e-9):4.1f}x | {d.phase.value if d else ''}"
+            )
+            if settle_until is not None:
+                if t >= settle_until:
+                    break
+                continue
+            if d is not None and d.finished:
+                settle_until = t + 0.1  # let the referee see the car at rest
+            elif ref.dnf and not end_reason:
+                end_reason = f"referee: {ref.dnf_reason}"
+                mission.abort()
+            elif pipeline.fault and not end_reason:
+                end_reason = f"stack: {pipeline.fault}"
+            elif t >= limit and not end_reason:
+                end_reason = f"time limit of {limit:g} s reached"
+                mission.abort()
+            if end_reason and sim.state.speed < 0.05:
+                settle_until = t + 0.1
+        progress.done()
+        record.end_reason = end_reason
+        record.stack_laps = pipeline.mission.laps_done()
+        record.mission_finished = bool(d is not None and d.finished)
+        record.judged = mission_name in ("acceleration", "skidpad", "autocross", "trackdrive")
+        record.wall_time_s = time.monotonic() - wall0
+        record.problems = pipeline.estimator.problems()
+        report = build_report(record, sim.referee_state)
+    finally:
+        log.close()
+        sim.close()
+    plot_trajectory(record, track, out / "trajectory.png")
+    plot_speed(record, out / "speed.png")
+    write_report(report, out)
+    report["out"] = str(out)
+    return report
+
+
+def summary(report: dict) -> str:
+    """The end-of-run summary for the terminal."""
+    laps = ", ".join(f"{lap['time_s']:.2f}" for lap in report["laps"]) or "none"
+    lines = [
+        f"{report['mission']} on {report['track']}: "
+        + ("FINISHED" if report["finished"] else f"NOT FINISHED ({report['end_reason']})"),
+        f"  laps {len(report['laps'])}/{report['laps_target']}: {laps} s",
+        f"  total {report['total_time_s']:.2f} s + penalties {report['penalties_s']:.1f} s "
+        f"(cones hit {report['cones_hit']}, off course {report['off_course']})",
+        f"  speed mean {report['mean_speed_mps']:.2f} m/s, max {report['max_speed_mps']:.2f} m/s,"
+        f" max lateral acc {report['max_lat_acc_mps2']:.2f} m/s^2",
+        f"  localisation RMSE {report['loc_rmse_m']:.3f} m",
+        f"  sim {report['sim_time_s']:.1f} s in {report['wall_time_s']:.1f} s wall "
+        f"(RTF {report['rtf']:.2f})",
+    ]
+    if "out" in report:
+        lines.append(f"  run folder: {report['out']}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line; exit status 0 when the event finished, 1 when not, 2 on bad input."""
+    try:
+        opts = parse_args(argv)
+        report = run(opts)
+    except (FileNotFoundError, ValueError) as err:
+        print(f"fsai.run: {err}", file=sys.stderr)
+        return 2
+    print(summary(report))
+    return 0 if report["finished"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

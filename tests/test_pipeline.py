@@ -1,0 +1,68 @@
+"""The stack in the loop: its watchdog and its path helpers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fsai.mission import Phase, make_mission
+from fsai.pipeline import Pipeline, centre_path_of, path_ahead
+from fsai.sim.simulator import SimConfig, Simulator
+from fsai.sim.track_io import load_track
+from fsai.sim.vehicle import VehicleCommand
+
+
+def test_path_ahead_wraps_on_closed_paths_only():
+    a = np.linspace(0, 2 * math.pi, 100, endpoint=False)
+    circle = np.column_stack([10 * np.cos(a), 10 * np.sin(a)])
+    idx = path_ahead(circle, True, 9.9, -0.7, 20.0)  # nearest is the last point
+    assert idx[0] == 99 and idx[1] == 0
+    assert 30 <= len(idx) <= 34  # 20 m at 0.63 m a step
+    idx = path_ahead(circle, False, 9.9, -0.7, 20.0)
+    assert list(idx) == [98, 99]
+
+
+def test_centre_path_of_a_circle_has_its_curvature():
+    a = np.linspace(0, 2 * math.pi, 200, endpoint=False)
+    path = centre_path_of(np.column_stack([9.0 * np.cos(a), 9.0 * np.sin(a)]), closed=True)
+    np.testing.assert_allclose(path.curvature, 1 / 9.0, rtol=1e-3)
+    assert path.length_m == pytest.approx(2 * math.pi * 9.0, rel=1e-3)
+
+
+def _drive(sim: Simulator, pipeline: Pipeline, seconds: float) -> VehicleCommand:
+    command = VehicleCommand(0.0, 0.0, 30.0)
+    for _ in range(round(seconds / 0.01)):
+        readings = sim.step(command, 0.01)
+        command = pipeline.step(readings, sim.time_s)
+    return command
+
+
+def test_a_lost_lidar_stops_the_car_and_says_why():
+    track = load_track("eufs_small_track")
+    cfg = SimConfig(lidar=False)
+    with Simulator(cfg) as sim:
+        sim.reset(track, seed=1)
+        pipeline = Pipeline(make_mission("autocross"), track.car_start.yaw, cfg.datum)
+        command = _drive(sim, pipeline, 0.4)
+        assert pipeline.fault is None
+        command = _drive(sim, pipeline, 0.3)
+        assert pipeline.fault is not None and pipeline.fault.startswith("lidar stale")
+        assert pipeline.mission.phase is Phase.ABORTED
+        assert command.axle_torque_nm == 0.0 and command.brake_pct >= 50.0
+
+
+def test_the_stack_starts_localised_at_the_start_pose_and_drives_off():
+    track = load_track("eufs_small_track")
+    cfg = SimConfig()
+    with Simulator(cfg) as sim:
+        sim.reset(track, seed=2)
+        pipeline = Pipeline(make_mission("autocross"), track.car_start.yaw, cfg.datum)
+        _drive(sim, pipeline, 3.0)
+        p = pipeline.info.pose
+        assert pipeline.fault is None
+        assert pipeline.mission.phase is Phase.DRIVE
+        assert math.hypot(p.x - sim.state.x, p.y - sim.state.y) < 0.2
+        assert sim.state.speed > 2.0
+        assert len(pipeline.info.tracks) >= 6
