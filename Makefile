@@ -18,7 +18,7 @@ BENCH_OUT ?= build/bench
 .PHONY: help install apt venv demo test lint format ctest pytest bench profile clean
 
 help:
-	@echo "make demo     install if needed, then a LiDAR cone detection demo on a synthetic scan"
+	@echo "make demo     install if needed, then the main job: python -m fsai.run (a simulated trackdrive)"
 	@echo "make test     install if needed, then lint, GoogleTest (ctest) and pytest"
 	@echo "make bench    install if needed, then every python -m fsai.bench stage (JSON in $(BENCH_OUT))"
 	@echo "make profile  the LiDAR hot path under callgrind, top functions printed"
@@ -47,7 +47,7 @@ $(STAMP): pyproject.toml CMakeLists.txt cpp/CMakeLists.txt
 	@touch $@
 
 demo: install
-	$(PY) -m fsai.demo
+	$(PY) -m fsai.run
 
 lint: install
 	$(VENV)/bin/ruff check python tests

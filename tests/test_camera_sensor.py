@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+import subprocess
+import sys
+import time
+
 import numpy as np
+import pybullet as p
 import pytest
 
 from fsai.sim.camera_sensor import StereoCamera
@@ -11,7 +17,9 @@ from fsai.sim.synthetic_lidar import LARGE_CONE
 from fsai.sim.track import Pose, Track, TrackCone
 from fsai.sim.world import World
 
-SMALL = CameraConfig(width_px=320, height_px=180, hfov_deg=90.0)
+# serial unless a test asks for the worker: each worker is a process with its own World
+SMALL = CameraConfig(width_px=320, height_px=180, hfov_deg=90.0, parallel_right_eye=False)
+SMALL_PARALLEL = dataclasses.replace(SMALL, parallel_right_eye=True)
 POSE = Pose(0.0, 0.0, 0.0)
 CONE_X = 6.0  # the large cone's base centre, straight ahead of the car
 
@@ -31,7 +39,7 @@ def test_intrinsics_follow_the_field_of_view(world: World) -> None:
     assert k[0, 0] == pytest.approx(160.0)  # (W / 2) / tan(45 deg)
     assert k[1, 1] == pytest.approx(160.0)
     assert (k[0, 2], k[1, 2]) == (160.0, 89.0)
-    default = StereoCamera(world)
+    default = StereoCamera(world, config=CameraConfig(parallel_right_eye=False))
     assert default.K[0, 0] == pytest.approx(320.0 / np.tan(np.radians(55.0)))
     assert default.baseline_m == 0.12
 
@@ -105,3 +113,116 @@ def test_low_sun_glare_brightens_towards_the_sun(world: World) -> None:
     towards = cam.capture(Pose(0.0, 0.0, np.radians(low.sun_azimuth_deg)), "low_sun")
     away = cam.capture(Pose(0.0, 0.0, np.radians(low.sun_azimuth_deg + 180.0)), "low_sun")
     assert towards.images.left.mean() > away.images.left.mean() + 10.0
+
+
+def test_parallel_right_eye_equals_the_serial_one(world: World) -> None:
+    serial = StereoCamera(world, config=SMALL, seed=7)
+    with StereoCamera(world, config=SMALL_PARALLEL, seed=7) as parallel:
+        assert parallel._worker is not None
+        for name, pose in (("noon", POSE), ("low_sun", Pose(0.5, 0.2, 0.3)), ("dusk", POSE)):
+            a, b = serial.capture(pose, name), parallel.capture(pose, name)
+            np.testing.assert_array_equal(a.images.left, b.images.left)
+            np.testing.assert_array_equal(a.images.right, b.images.right)
+            np.testing.assert_array_equal(a.depth_m, b.depth_m)
+            np.testing.assert_array_equal(a.labels, b.labels)
+        # a cone knocked over here is knocked over in the worker's world too
+        body = world.cone_body_ids()[1]
+        pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=world.client)
+        try:
+            p.resetBasePositionAndOrientation(
+                body, (4.0, -0.6, 0.12), (0.5, 0.5, 0.5, 0.5), physicsClientId=world.client
+            )
+            a, b = serial.capture(POSE, "noon"), parallel.capture(POSE, "noon")
+            assert parallel._worker is not None  # no fallback happened
+            np.testing.assert_array_equal(a.images.right, b.images.right)
+        finally:
+            p.resetBasePositionAndOrientation(body, pos, quat, physicsClientId=world.client)
+        process = parallel._worker._process
+    assert not process.is_alive() and process.exitcode == 0  # close() stopped it
+    assert parallel._worker is None
+    # closed, it renders serially
+    a, b = serial.capture(POSE, "noon"), parallel.capture(POSE, "noon")
+    np.testing.assert_array_equal(a.images.right, b.images.right)
+
+
+def test_serial_path_starts_no_worker(world: World) -> None:
+    cam = StereoCamera(world, config=SMALL)
+    cam.capture(POSE, "noon")
+    assert cam._worker is None
+
+
+def test_fast_exposure_matches_the_float_formula(world: World) -> None:
+    cam = StereoCamera(world, config=SMALL, lighting=load_sensors_config().lighting, seed=3)
+    pose = Pose(0.0, 0.0, 0.3)
+    left, _ = cam.optical_poses(pose)
+    for name in ("noon", "low_sun", "dusk"):
+        preset = dataclasses.replace(cam.preset(name), noise_std=0.0)
+        linear, depth, _ = cam.render(left, preset)
+        sky = ~np.isfinite(depth)
+        img = linear.astype(np.float64)
+        fog = np.exp(-np.where(sky, 0.0, depth) / preset.visibility_m)[..., None]
+        img = np.asarray(preset.haze_rgb) + (img - np.asarray(preset.haze_rgb)) * fog
+        t = np.clip(cam._dot(left[2, :3] / 0.5), 0.0, 1.0)[sky][:, None]
+        horizon = np.asarray(preset.sky_horizon_rgb)
+        img[sky] = horizon + (np.asarray(preset.sky_top_rgb) - horizon) * t
+        if preset.glare_strength > 0.0:
+            cos_sun = cam._dot(left[:3, :3].T @ cam.sun_direction(preset))
+            angle = np.arccos(np.clip(cos_sun, -1.0, 1.0))
+            glare = np.exp(-((angle / np.radians(preset.glare_width_deg)) ** 2))
+            img += (preset.glare_strength * (glare + 0.1 * np.clip(cos_sun, 0.0, 1.0)))[..., None]
+        img = np.clip((img * preset.exposure - 0.5) * preset.contrast + 0.5, 0.0, 1.0)
+        expect = np.round(255.0 * img ** (1.0 / preset.gamma))
+        got = cam.expose(linear, depth, left, preset).astype(float)
+        assert np.max(np.abs(got - expect)) <= 1.0, name
+        assert np.mean(got != expect) < 0.01, name
+
+
+_ORPHAN = """
+import os, sys
+from fsai.sim.camera_sensor import StereoCamera
+from fsai.sim.sensor_config import CameraConfig
+from fsai.sim.track import Pose, Track, TrackCone
+from fsai.sim.world import World
+
+if __name__ == "__main__":
+    world = World(Track("orphan", [TrackCone(6.0, 0.0, "big_orange")]))
+    cam = StereoCamera(world, config=CameraConfig(width_px=64, height_px=36))
+    cam.capture(Pose())
+    print(cam._worker._process.pid, flush=True)
+    os._exit(0)  # dies without closing anything
+"""
+
+
+def test_worker_exits_when_its_parent_dies() -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", _ORPHAN], capture_output=True, text=True, timeout=60, check=True
+    )
+    pid = int(out.stdout.split()[-1])
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and _alive(pid):
+        time.sleep(0.05)
+    assert not _alive(pid)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"  # a zombie has exited
+    except FileNotFoundError:
+        return False
+
+
+def test_a_dead_worker_falls_back_to_the_serial_path(world: World) -> None:
+    serial = StereoCamera(world, config=SMALL, seed=4)
+    parallel = StereoCamera(world, config=SMALL_PARALLEL, seed=4)
+    np.testing.assert_array_equal(
+        serial.capture(POSE).images.right, parallel.capture(POSE).images.right
+    )
+    assert parallel._worker is not None
+    parallel._worker._process.kill()
+    parallel._worker._process.join()
+    with pytest.warns(UserWarning, match="right-eye worker"):
+        b = parallel.capture(POSE)
+    np.testing.assert_array_equal(serial.capture(POSE).images.right, b.images.right)
+    assert parallel._worker is None
+    parallel.close()

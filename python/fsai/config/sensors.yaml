@@ -84,6 +84,9 @@ camera:  # Stereolabs ZED2i
   far_m: 100.0
   shadows: false  # TinyRenderer shadows cost a second render pass
   noise_field_pad_px: 64  # sensor noise: random windows of one (H + pad, W + pad) field
+  # render camera_right in a persistent second process (its own pybullet world, the cones
+  # mirrored before each frame) while this one renders camera_left: false renders both here
+  parallel_right_eye: true
 
 lighting:  # presets, chosen per run; sun direction in the track frame
   noon:

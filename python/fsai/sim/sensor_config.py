@@ -163,6 +163,7 @@ class CameraConfig:
     far_m: float = 100.0
     shadows: bool = False
     noise_field_pad_px: int = 64
+    parallel_right_eye: bool = True  # render camera_right in a second process
 
     @property
     def optical_mount(self) -> np.ndarray:

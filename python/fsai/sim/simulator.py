@@ -145,7 +145,11 @@ class Simulator:
         return self.state
 
     def close(self) -> None:
-        """Releases the pybullet world."""
+        """Releases the pybullet world (and the camera's second process)."""
+        camera = getattr(self, "camera", None)
+        if camera is not None:
+            camera.close()
+            self.camera = None
         if self.world is not None:
             self.world.close()
             self.world = None
