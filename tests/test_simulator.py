@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from fsai.sim.sensor_config import load_sensors_config
 from fsai.sim.simulator import SimConfig, Simulator, wheel_contact_points
 from fsai.sim.track import Pose, Track, TrackCone
 from fsai.sim.track_io import load_track
@@ -24,7 +27,9 @@ def test_sensor_rates_and_message_types():
         readings = _drive(sim, VehicleCommand(axle_torque_nm=120.0), 2.0)
         counts = {k: sum(len(getattr(r, k)) for r in readings) for k in
                   ("lidar", "imu", "gnss", "wheels", "stereo")}  # fmt: skip
-        assert counts == {"lidar": 20, "imu": 200, "gnss": 20, "wheels": 100, "stereo": 0}
+        # Due in 2 s: 20 scans, 200 IMU samples, 20 fixes, 100 wheel reports; the last fix
+        # (50 ms latency) and wheel report (10 ms) are still on their way.
+        assert counts == {"lidar": 20, "imu": 200, "gnss": 19, "wheels": 99, "stereo": 0}
         cloud, labels = next(r.lidar[0] for r in readings if r.lidar)
         assert cloud.points.shape == (28_800, 4) and cloud.frame_id == "lidar_link"
         assert np.isin(labels, [-1, -2, -3, -4, *range(len(sim.track.cones))]).all()
@@ -91,14 +96,29 @@ def test_bad_use_is_a_clear_error():
 
 
 def test_long_steps_keep_every_sample_and_dropouts_skip_them():
-    config = SimConfig(lidar=False)
-    config.imu.dropout_probability = 0.2
-    with Simulator(config) as sim:
+    sensors = load_sensors_config()
+    sensors = dataclasses.replace(
+        sensors, imu=dataclasses.replace(sensors.imu, dropout_probability=0.2)
+    )
+    with Simulator(SimConfig(lidar=False), sensors=sensors) as sim:
         sim.reset(load_track("eufs_acceleration"), seed=2)
         readings = _drive(sim, VehicleCommand(axle_torque_nm=50.0), 1.0, dt=0.02)
         imu = [s for r in readings for s in r.imu]
         gnss = [f for r in readings for f in r.gnss]
         assert 65 <= len(imu) <= 95  # 100 due at 100 Hz, about 20 % dropped
-        assert len(gnss) == 10
+        assert len(gnss) == 9  # the fix due at 1.0 s arrives at 1.05 s
         stamps = np.array([s.stamp for s in imu])
         assert np.all(np.diff(stamps) > 0) and np.allclose(stamps * 100, np.round(stamps * 100))
+
+
+def test_readings_arrive_after_their_latency():
+    with Simulator(SimConfig(lidar=False)) as sim:
+        sim.reset(load_track("eufs_acceleration"), seed=4)
+        latency = sim.gnss_model.latency_s
+        assert latency > 0.0
+        arrivals = []
+        for _ in range(60):
+            readings = sim.step(VehicleCommand(), 0.01)
+            arrivals += [(sim.time_s, fix.stamp) for fix in readings.gnss]
+        assert arrivals and all(t - stamp == pytest.approx(latency, abs=1e-6)
+                                for t, stamp in arrivals)  # fmt: skip

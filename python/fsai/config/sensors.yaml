@@ -137,3 +137,40 @@ lighting:  # presets, chosen per run; sun direction in the track frame
     haze_rgb: [0.3, 0.3, 0.38]
     sky_top_rgb: [0.1, 0.12, 0.25]
     sky_horizon_rgb: [0.4, 0.3, 0.35]
+
+# IMU, GNSS and wheel speeds: rates, noise, latency (the sensor's stamp to its delivery),
+# dropouts. Mounts: frames.yaml.
+imu:  # PEAK PCAN-GPS module (its MEMS IMU)
+  rate_hz: 100.0
+  accel_sigma_mps2: 0.05  # white noise per sample
+  gyro_sigma_rad_s: 0.002
+  accel_bias_mps2: [0.05, -0.03, 0.0]
+  gyro_bias_rad_s: [0.0, 0.0, 0.003]
+  gyro_bias_walk_rad_s_rts: 2.0e-5
+  latency_s: 0.0
+  dropout_probability: 0.0
+gnss:  # presets, chosen per run (fsai.run --gnss)
+  rtk:  # RTK fix: 2 cm
+    rate_hz: 10.0
+    sigma_m: 0.02
+    vertical_sigma_m: 0.04
+    speed_sigma_mps: 0.05
+    course_sigma_deg: 0.5
+    latency_s: 0.05
+    dropout_probability: 0.0
+  standard:  # the PCAN-GPS's own receiver: 1.5 m
+    rate_hz: 10.0
+    sigma_m: 1.5
+    vertical_sigma_m: 3.0
+    speed_sigma_mps: 0.1
+    course_sigma_deg: 1.0
+    latency_s: 0.05
+    dropout_probability: 0.0
+wheels:  # VCU2AI_Speeds (integer rpm) and VCU2AI_Steer (0.1 deg)
+  rate_hz: 50.0
+  rpm_sigma_fraction: 0.005
+  steering_sigma_deg: 0.1
+  rpm_step: 1.0
+  steering_step_deg: 0.1
+  latency_s: 0.01
+  dropout_probability: 0.0

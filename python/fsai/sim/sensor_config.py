@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from fsai.config import ConfigError, default_path, load_yaml
+from fsai.sim.inertial_sensors import GnssModel, ImuModel, WheelModel
 from fsai.sim.synthetic_lidar import LidarModel, mount_transform
 
 # Optical frame (z forward, x right, y down) expressed in the camera's body frame (x forward,
@@ -238,6 +239,13 @@ class SensorsConfig:
     lidar: LidarSensorConfig = field(default_factory=LidarSensorConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     lighting: dict[str, LightingPreset] = field(default_factory=_default_lighting)
+    # The IMU, GNSS and wheel models' rates, noise, latency and dropouts; their mounts are in
+    # frames.yaml (stated once, for the simulator and the EKF alike).
+    imu: ImuModel = field(default_factory=ImuModel)
+    gnss: dict[str, GnssModel] = field(
+        default_factory=lambda: {"rtk": GnssModel.rtk(), "standard": GnssModel.standard()}
+    )
+    wheels: WheelModel = field(default_factory=WheelModel)
 
 
 # --------------------------------------------------------------------------------------------

@@ -13,9 +13,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from fsai.frames import load_static_mounts
 from fsai.msgs import GnssFix, ImuSample, PointCloud, WheelSpeeds
 from fsai.sim.camera_sensor import StereoCamera, StereoCapture
-from fsai.sim.inertial_sensors import GnssModel, ImuModel, WheelModel, gnss_measure, imu_measure
+from fsai.sim.inertial_sensors import gnss_measure, imu_measure
 from fsai.sim.lidar_sensor import LidarSensor
 from fsai.sim.referee import Referee, RefereeConfig, RefereeState
 from fsai.sim.scripted_drive import TrueState
@@ -34,10 +35,8 @@ class SimConfig:
     lidar: bool = True
     camera: bool = False  # the stereo pair costs about 0.1 s a frame: on when needed
     lighting: str = "noon"  # noon | low_sun | dusk
-    gnss_preset: str = "rtk"  # rtk (0.02 m) | standard (1.5 m)
+    gnss_preset: str = "rtk"  # a preset of sensors.yaml's gnss section: rtk (0.02 m), standard
     datum: tuple[float, float, float] = (52.0786, -1.0169, 150.0)  # lat, lon (deg), alt (m)
-    imu: ImuModel = field(default_factory=ImuModel)
-    wheels: WheelModel = field(default_factory=WheelModel)
     referee_rate_hz: float = 50.0  # how often the referee looks at the car and the cones
     gui: bool = False
 
@@ -99,6 +98,16 @@ class Simulator:
     ) -> None:
         self.config = config or SimConfig()
         self.sensors_config = sensors or load_sensors_config()
+        # The IMU and GNSS mounts are stated once, in frames.yaml, for the EKF and for us.
+        _, mounts = load_static_mounts()
+        imu_xyz = tuple(float(v) for v in mounts["imu_link"][1][:3, 3])
+        gnss_xyz = tuple(float(v) for v in mounts["gnss_link"][1][:3, 3])
+        self.imu_model = replace(self.sensors_config.imu, mount_xyz_m=imu_xyz)
+        self.gnss_presets = {
+            name: replace(model, mount_xyz_m=gnss_xyz)
+            for name, model in self.sensors_config.gnss.items()
+        }
+        self.wheel_model = self.sensors_config.wheels
         self.vehicle = VehicleModel(vehicle_params)
         self.world: World | None = None
         self.time_s = 0.0
@@ -116,8 +125,9 @@ class Simulator:
         judges `event` (the track's own when None) with `referee` (timeouts, laps, penalties)."""
         self.close()
         cfg = self.config
-        if cfg.gnss_preset not in ("rtk", "standard"):
-            raise ValueError(f"gnss_preset must be rtk or standard, got {cfg.gnss_preset!r}")
+        if cfg.gnss_preset not in self.gnss_presets:
+            names = ", ".join(sorted(self.gnss_presets))
+            raise ValueError(f"gnss_preset must be one of {names}, got {cfg.gnss_preset!r}")
         self.track = track
         self.rng = np.random.default_rng(seed)
         self.world = World(track, gui=cfg.gui, seed=seed, config=self.sensors_config.world)
@@ -127,7 +137,8 @@ class Simulator:
             if cfg.camera
             else None
         )
-        self.gnss_model = GnssModel.rtk() if cfg.gnss_preset == "rtk" else GnssModel.standard()
+        self.gnss_model = self.gnss_presets[cfg.gnss_preset]
+        self._in_flight: list[tuple[float, str, object]] = []  # (arrival, kind, message)
         self.referee = Referee(track, event=event, config=referee)
         self.time_s = 0.0
         self.state = self.vehicle.reset(track.car_start)
@@ -135,9 +146,9 @@ class Simulator:
         self._clocks = {
             "lidar": _Clock(self.sensors_config.lidar.rate_hz),
             "camera": _Clock(self.sensors_config.camera.rate_hz),
-            "imu": _Clock(cfg.imu.rate_hz),
+            "imu": _Clock(self.imu_model.rate_hz),
             "gnss": _Clock(self.gnss_model.rate_hz),
-            "wheels": _Clock(cfg.wheels.rate_hz),
+            "wheels": _Clock(self.wheel_model.rate_hz),
             "referee": _Clock(cfg.referee_rate_hz),
         }
         self._place_car()
@@ -204,16 +215,25 @@ class Simulator:
             out.lidar.append(self.lidar.scan(pose, stamp=stamp))
         for stamp in clocks["camera"].take(t) if self.camera is not None else []:
             out.stereo.append(self.camera.capture(pose, cfg.lighting, stamp=stamp))
+        # The IMU, GNSS and wheel readings travel for their latency before they are delivered.
         for stamp in clocks["imu"].take(t):
-            out.imu.extend(self._imu_sample(stamp))
+            self._send("imu", self._imu_sample(stamp), self.imu_model.latency_s)
         for stamp in clocks["gnss"].take(t):
-            out.gnss.extend(self._gnss_fix(stamp))
+            self._send("gnss", self._gnss_fix(stamp), self.gnss_model.latency_s)
         for stamp in clocks["wheels"].take(t):
-            out.wheels.extend(self._wheel_speeds(stamp))
+            self._send("wheels", self._wheel_speeds(stamp), self.wheel_model.latency_s)
+        arrived = [m for m in self._in_flight if m[0] <= t + 1e-9]
+        self._in_flight = [m for m in self._in_flight if m[0] > t + 1e-9]
+        for _, kind, message in sorted(arrived, key=lambda m: m[0]):
+            getattr(out, kind).append(message)
         return out
 
+    def _send(self, kind: str, messages: list, latency_s: float) -> None:
+        for message in messages:
+            self._in_flight.append((message.stamp + latency_s, kind, message))
+
     def _imu_sample(self, t: float) -> list[ImuSample]:
-        model = self.config.imu
+        model = self.imu_model
         walk = model.gyro_bias_walk_rad_s_rts / math.sqrt(model.rate_hz)
         self._gyro_walk += float(self.rng.normal(0.0, walk))
         m = imu_measure(_truth_sample(t, self.state), replace(model, gyro_bias_walk_rad_s_rts=0.0),
@@ -236,7 +256,7 @@ class Simulator:
 
     def _wheel_speeds(self, t: float) -> list[WheelSpeeds]:
         """The wheels' own speeds (with slip and spin), quantised as the VCU reports them."""
-        w = self.config.wheels
+        w = self.wheel_model
         if w.dropout_probability > 0.0 and self.rng.random() < w.dropout_probability:
             return []
         rpm = np.abs(np.array(self.state.wheel_rpm))
