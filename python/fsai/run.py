@@ -5,6 +5,10 @@ the stack at 100 Hz (10 ms), shows a live progress line, and at the end prints a
 writes a run folder: report.json, report.md, trajectory.png, speed.png and run.mcap (Foxglove).
 A run that cannot go on (a stack fault, the car stuck, a referee DNF, the time limit) brakes the
 car to rest, says why, and still writes the report, with finished false.
+
+``--can virtual`` (or ``--can vcan0``): the same run with the stack's commands and its IMU, GNSS
+and wheel inputs going over the ADS-DV CAN bus to a VCU emulator and the simulator
+(:mod:`fsai.can_link`). ``--can can0 --no-sim``: the real car's VCU check (no LiDAR driver yet).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fsai.can_link import AS_LEAD_IN_S, GatedMission, SimCanLink, run_real_car
 from fsai.mission import DEFAULT_LAPS, MISSIONS, REFEREE_EVENT, MissionConfig, make_mission
 from fsai.pipeline import Pipeline, PipelineConfig
 from fsai.sim.referee import RefereeConfig
@@ -47,6 +52,9 @@ class RunOptions:
     max_speed_mps: float | None = None
     extra: dict[str, float] = field(default_factory=dict)  # mission-specific numbers
     pipeline: PipelineConfig | None = None  # the stack's numbers; None: the defaults
+    can: str | None = None  # drive through the CAN bus on this channel ("virtual", vcan0)
+    no_sim: bool = False  # with can: the real car (the VCU check only, for now)
+    vcu_timeout_s: float = 3.0  # with no_sim: how long to wait for the VCU
 
 
 def parse_args(argv: list[str] | None = None) -> RunOptions:
@@ -67,6 +75,13 @@ def parse_args(argv: list[str] | None = None) -> RunOptions:
     p.add_argument("--max-time", type=float, default=None, help="sim time limit (s)")
     p.add_argument("--max-speed", type=float, default=None, help="speed cap (m/s)")
     p.add_argument("--no-progress", action="store_true", help="no live progress line")
+    p.add_argument("--can", default=None, metavar="CHANNEL",
+                   help="drive through the ADS-DV CAN bus: virtual (in-process) or a SocketCAN "
+                        "interface (vcan0; can0 with --no-sim)")  # fmt: skip
+    p.add_argument("--no-sim", action="store_true",
+                   help="with --can: the real car, no simulator (checks the VCU, then stops: "
+                        "no LiDAR driver yet)")  # fmt: skip
+    p.add_argument("--vcu-timeout", type=float, default=3.0, help="--no-sim: VCU wait (s)")
     a = p.parse_args(argv)
     sensors = tuple(s.strip() for s in a.sensors.split(",") if s.strip())
     bad = set(sensors) - {"lidar", "camera"}
@@ -74,9 +89,12 @@ def parse_args(argv: list[str] | None = None) -> RunOptions:
         p.error(f"--sensors: a comma list of lidar (required) and camera, got {a.sensors!r}")
     if a.laps is not None and a.laps < 1:
         p.error("--laps must be at least 1")
+    if a.no_sim and not a.can:
+        p.error("--no-sim needs --can CHANNEL (the real car's bus)")
     return RunOptions(mission=a.mission, track=a.track, laps=a.laps, seed=a.seed, out=a.out,
                       gui=a.gui, sensors=sensors, gnss=a.gnss, max_time_s=a.max_time,
-                      progress=not a.no_progress, max_speed_mps=a.max_speed)  # fmt: skip
+                      progress=not a.no_progress, max_speed_mps=a.max_speed, can=a.can,
+                      no_sim=a.no_sim, vcu_timeout_s=a.vcu_timeout)  # fmt: skip
 
 
 class Progress:
@@ -136,6 +154,7 @@ def run(opts: RunOptions) -> dict:
     progress = Progress(opts.progress)
     log = McapLog(out / "run.mcap")
     wall0 = time.monotonic()
+    link: SimCanLink | None = None
     try:
         # The referee judges the number of laps asked for.
         sim.reset(track, seed=opts.seed, event=event, referee=RefereeConfig(trackdrive_laps=laps))
@@ -144,13 +163,19 @@ def run(opts: RunOptions) -> dict:
                             config=opts.pipeline or PipelineConfig())  # fmt: skip
         log.write_static(track, pipeline.detector.settings.base_T_lidar)
         limit = _time_limit(opts, laps)
+        if opts.can:  # the commands and IMU/GNSS/wheels over CAN; the mission waits for GO
+            link = SimCanLink(sim, opts.can, mission_name)
+            pipeline.mission = GatedMission(mission, link)  # type: ignore[assignment]
+            limit += AS_LEAD_IN_S
         command = VehicleCommand(0.0, 0.0, pipeline.config.hold_brake_pct)
         end_reason = ""
         settle_until: float | None = None
         while True:
-            readings = sim.step(command, opts.dt_s)
+            readings = (link or sim).step(command, opts.dt_s)
             t = sim.time_s
             command = pipeline.step(readings, t)
+            if link is not None:
+                link.after_cycle(t, pipeline)
             ref = sim.referee_state
             record.add(t, sim.state, pipeline.info, command, ref)
             log.write_cycle(t, sim.state, pipeline.info, command)
@@ -166,8 +191,11 @@ def run(opts: RunOptions) -> dict:
                 if t >= settle_until:
                     break
                 continue
-            if d is not None and d.finished:
+            if d is not None and d.finished and (link is None or link.as_finished):
                 settle_until = t + 0.1  # let the referee see the car at rest
+            elif link is not None and link.fault and not end_reason:
+                end_reason = f"CAN: {link.fault}"
+                mission.abort()
             elif ref.dnf and not end_reason:
                 end_reason = f"referee: {ref.dnf_reason}"
                 mission.abort()
@@ -185,8 +213,11 @@ def run(opts: RunOptions) -> dict:
         record.judged = mission_name in ("acceleration", "skidpad", "autocross", "trackdrive")
         record.wall_time_s = time.monotonic() - wall0
         record.problems = pipeline.estimator.problems()
+        record.can = link.report() if link is not None else None
         report = build_report(record, sim.referee_state)
     finally:
+        if link is not None:
+            link.close()
         log.close()
         sim.close()
     plot_trajectory(record, track, out / "trajectory.png")
@@ -211,6 +242,10 @@ def summary(report: dict) -> str:
         f"  sim {report['sim_time_s']:.1f} s in {report['wall_time_s']:.1f} s wall "
         f"(RTF {report['rtf']:.2f})",
     ]
+    if "can" in report:
+        can = report["can"]
+        lines.append(f"  CAN {can['channel']}: AS {' -> '.join(can['as_states'])}, "
+                     f"bad frames {can['bad_frames']}, fault {can['fault'] or 'none'}")  # fmt: skip
     if "out" in report:
         lines.append(f"  run folder: {report['out']}")
     return "\n".join(lines)
@@ -220,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     """The command line; exit status 0 when the event finished, 1 when not, 2 on bad input."""
     try:
         opts = parse_args(argv)
+        if opts.no_sim:
+            return run_real_car(opts.can or "", opts.vcu_timeout_s)
         report = run(opts)
     except (FileNotFoundError, ValueError) as err:
         print(f"fsai.run: {err}", file=sys.stderr)

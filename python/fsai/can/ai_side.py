@@ -132,7 +132,9 @@ class AiSide:
         self.sent: Sent | None = None
         self.steps = 0
         self._measurements = Measurements()
-        self._gps = PcanGpsAssembler(self.config.gnss.horizontal_sigma_m)
+        self._gps = PcanGpsAssembler(
+            self.config.gnss.horizontal_sigma_m, latency_s=self.config.gnss.latency_s
+        )
         self._rest_since: float | None = None
         self._finished_sent = False
         self._logged_state: int | None = None

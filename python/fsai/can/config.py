@@ -70,6 +70,9 @@ class GnssConfig:
     """What the AI side assumes of the PCAN-GPS fixes (not on the bus)."""
 
     horizontal_sigma_m: float = 0.02
+    # The bus carries no measurement time: a fix is stamped on arrival less this latency (the
+    # receiver's 50 ms plus half a 10 ms publication cycle on average).
+    latency_s: float = 0.055
 
 
 @dataclass

@@ -75,6 +75,7 @@ class PcanGpsAssembler:
     """Builds the stack's IMU samples and GNSS fixes from decoded PCAN-GPS frames."""
 
     horizontal_sigma_m: float = 0.02
+    latency_s: float = 0.0  # a fix is stamped this long before its last frame arrived
     _latest: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def add(self, frame: Decoded, now_s: float) -> ImuSample | GnssFix | None:
@@ -113,7 +114,7 @@ class PcanGpsAssembler:
         course = math.radians(90.0 - cs["GPS_Course"])
         course = math.atan2(math.sin(course), math.cos(course))
         return GnssFix(
-            now_s, "gnss_link", lat_deg, lon_deg, float(alt["GPS_Altitude"]),
+            now_s - self.latency_s, "gnss_link", lat_deg, lon_deg, float(alt["GPS_Altitude"]),
             fix=status["GPS_NavigationMethod"] >= 2, horizontal_sigma_m=self.horizontal_sigma_m,
             course_rad=course, speed_mps=float(cs["GPS_Speed"]) * KMH_TO_M_S,
         )  # fmt: skip

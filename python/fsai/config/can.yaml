@@ -39,3 +39,4 @@ vcu:
 
 gnss:
   horizontal_sigma_m: 0.02   # the PCAN-GPS fix's assumed accuracy (not on the bus)
+  latency_s: 0.055           # fix stamp = arrival - this (receiver 50 ms + half a 10 ms cycle)

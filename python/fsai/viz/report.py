@@ -6,8 +6,9 @@ cones_hit, off_course, penalties_s, total_time_s (the event's raw time: the sum 
 completed laps), result_time_s (total plus penalties; null when not finished), mean_speed_mps
 and max_speed_mps (true speed while the event clock ran), max_lat_acc_mps2, loc_rmse_m and
 loc_max_m (EKF position against the true one), sim_time_s, wall_time_s, rtf,
-estimator_problems. The inspections are not judged by the referee: their finished is the
-mission's own.
+estimator_problems; with ``--can``, can (channel, as_states, as_transitions, final_as_state,
+fault, frames_sent, frames_decoded, bad_frames, bad_frames_by_reason). The inspections are not
+judged by the referee: their finished is the mission's own.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ class RunRecord:
     judged: bool = True  # the referee judges the event (not the inspections)
     wall_time_s: float = 0.0
     problems: list[str] = field(default_factory=list)
+    can: dict | None = None  # the CAN link's part of the report (``--can`` runs only)
 
     def add(self, t: float, state, info, command, referee_state) -> None:
         """One control cycle: the true state, the stack's cycle info, the command, the score."""
@@ -86,7 +88,7 @@ def build_report(record: RunRecord, referee_state) -> dict:
     done = referee_state.finished if record.judged else record.mission_finished
     finished = bool(done and not record.end_reason)
     total = float(sum(lap_times))
-    return {
+    report = {
         "schema_version": SCHEMA_VERSION,
         "mission": record.mission,
         "track": record.track,
@@ -113,6 +115,9 @@ def build_report(record: RunRecord, referee_state) -> dict:
         "referee_dnf_reason": referee_state.dnf_reason,
         "estimator_problems": list(record.problems),
     }
+    if record.can is not None:
+        report["can"] = dict(record.can)
+    return report
 
 
 def _markdown(report: dict) -> str:
@@ -132,6 +137,12 @@ def _markdown(report: dict) -> str:
         ("wall time", f"{report['wall_time_s']:.1f} s (RTF {report['rtf']})"),
     ]  # fmt: skip
     out = [f"# Run report: {report['mission']} on {report['track']}", "", "| | |", "|---|---|"]
+    if "can" in report:
+        can = report["can"]
+        rows += [
+            ("CAN channel", can["channel"]), ("AS states", " -> ".join(can["as_states"])),
+            ("CAN bad frames", can["bad_frames"]), ("CAN fault", can["fault"] or "none"),
+        ]  # fmt: skip
     out += [f"| {k} | {v} |" for k, v in rows]
     out += ["", "## Laps", "", "| lap | time (s) |", "|---|---|"]
     out += [f"| {lap['lap']} | {lap['time_s']:.3f} |" for lap in report["laps"]]
