@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from fsai.benchmarks import ekf as bench
+from fsai.estimation.simulated_run import errors, run_filter, simulate_log
+from fsai.sim.inertial_sensors import GnssModel
+from fsai.sim.scripted_drive import ScriptedDrive
 
 
 @pytest.fixture(scope="module")
@@ -36,3 +40,16 @@ def test_bench_speed_keys_are_sane():
     result = bench.speed(pairs=5_000, baseline_pairs=200)
     assert result["updates_per_s"] > 0 and result["filterpy_updates_per_s"] > 0  # never a time
     assert result["python_call_us"] > 0
+
+
+@pytest.mark.parametrize("heading_error_deg", [30.0, 90.0])
+def test_a_wrong_start_heading_is_recovered_from(heading_error_deg: float):
+    """GNSS rejected fix after fix means the estimate is wrong: it is set again from GNSS."""
+    drive = ScriptedDrive(x0=5.0, y0=-3.0, yaw0=np.radians(30.0))
+    settings = bench._settings(30.0 + heading_error_deg)
+    rows, stats = run_filter(simulate_log(drive, GnssModel.rtk(), 3), settings)
+    pos, yaw = errors(rows, drive)
+    assert stats["gnss_reacquisitions"] >= 1
+    tail = rows["stamp"][rows["initialized"]] > 40.0  # long after the recovery
+    assert pos[tail].max() < 0.2
+    assert np.degrees(np.abs(yaw[tail])).max() < 2.0

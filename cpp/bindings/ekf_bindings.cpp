@@ -119,6 +119,7 @@ py::dict stats_to_dict(const ekf::EstimatorStats& s) {
   d["replayed_events"] = s.replayed_events;
   d["numerical_failures"] = s.numerical_failures;
   d["consecutive_gnss_rejections"] = s.consecutive_gnss_rejections;
+  d["gnss_reacquisitions"] = s.gnss_reacquisitions;
   for (int i = 0; i < ekf::kMeasurementKinds; ++i) {
     const ekf::UpdateCounts& c = s.updates[static_cast<std::size_t>(i)];
     d[(std::string(kNames[i]) + "_accepted").c_str()] = c.accepted;
@@ -305,7 +306,9 @@ void define_configs(py::module_& m) {
       .def(py::init<>()) FSAI_FIELD(GnssConfig, min_sigma_m) FSAI_FIELD(GnssConfig, max_sigma_m)
           FSAI_FIELD(GnssConfig, gate_chi2) FSAI_FIELD(GnssConfig, course_min_speed_mps)
               FSAI_FIELD(GnssConfig, course_sigma_deg) FSAI_FIELD(GnssConfig, speed_sigma_mps)
-                  FSAI_FIELD(GnssConfig, velocity_gate_chi2);
+                  FSAI_FIELD(GnssConfig, velocity_gate_chi2)
+                      FSAI_FIELD(GnssConfig, reacquire_after_rejections)
+                          FSAI_FIELD(GnssConfig, reacquire_yaw_sigma_deg);
   py::class_<WheelConfig>(m, "WheelConfig")
       .def(py::init<>()) FSAI_FIELD(WheelConfig, speed_sigma_mps)
           FSAI_FIELD(WheelConfig, speed_sigma_fraction) FSAI_FIELD(WheelConfig, slip_sigma_per_mps2)

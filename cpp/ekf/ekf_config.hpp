@@ -46,6 +46,11 @@ struct GnssConfig {
   double course_sigma_deg = 1.0;
   double speed_sigma_mps = 0.1;
   double velocity_gate_chi2 = 13.82;
+  // After this many fixes in a row rejected, the estimate, not GNSS, is taken to be wrong (a
+  // wrong start heading, a long outage): position and heading are set again from GNSS
+  // (heading from the course when moving) with a wide heading sigma. 0 never.
+  int reacquire_after_rejections = 30;
+  double reacquire_yaw_sigma_deg = 30.0;
 };
 
 // Rear wheel speeds (undriven axle's slip is not modelled; the driven rear axle slips under

@@ -236,6 +236,31 @@ void StateEstimator::initialize_from_gnss(const Event& e, Estimate* s) const {
   s->initialized = true;
 }
 
+void StateEstimator::reacquire_from_gnss(const Event& e, Estimate* s) const {
+  const GnssConfig& g = config_.gnss;
+  double yaw = s->x(kYaw);
+  const double course = e.data[3];
+  const double speed = e.data[4];
+  if (std::isfinite(course) && std::isfinite(speed) && speed >= g.course_min_speed_mps) {
+    yaw = wrap_angle(course);  // the antenna's course is the heading when not sliding
+  }
+  const double c = std::cos(yaw);
+  const double sn = std::sin(yaw);
+  s->x(kX) = e.data[0] - (c * gnss_lever_.x() - sn * gnss_lever_.y());
+  s->x(kY) = e.data[1] - (sn * gnss_lever_.x() + c * gnss_lever_.y());
+  s->x(kYaw) = yaw;
+  const double sigma = std::max(e.data[2], g.min_sigma_m);
+  const double yaw_sigma = g.reacquire_yaw_sigma_deg * kDegToRad;
+  const double pos_var = sigma * sigma + std::pow(gnss_lever_.norm() * yaw_sigma, 2);
+  // The pose starts afresh: its rows and columns are cleared, the rest is kept.
+  for (const int i : {kX, kY, kYaw}) {
+    s->P.row(i).setZero();
+    s->P.col(i).setZero();
+  }
+  s->P(kX, kX) = s->P(kY, kY) = pos_var;
+  s->P(kYaw, kYaw) = yaw_sigma * yaw_sigma;
+}
+
 Outcome StateEstimator::apply_gnss(const Event& e, Estimate* s) {
   if (!s->initialized) {
     initialize_from_gnss(e, s);
@@ -246,8 +271,16 @@ Outcome StateEstimator::apply_gnss(const Event& e, Estimate* s) {
   const bool ok =
       update(gnss_position(s->x, Eigen::Vector2d(e.data[0], e.data[1]), sigma, gnss_lever_),
              config_.gnss.gate_chi2, kGnssPosition, s);
-  if (!replaying_)
+  if (!replaying_) {
     stats_.consecutive_gnss_rejections = ok ? 0 : stats_.consecutive_gnss_rejections + 1;
+    const int after = config_.gnss.reacquire_after_rejections;
+    if (after > 0 && stats_.consecutive_gnss_rejections >= after) {
+      reacquire_from_gnss(e, s);
+      ++stats_.gnss_reacquisitions;
+      stats_.consecutive_gnss_rejections = 0;
+      return Outcome::kInitialized;
+    }
+  }
   const double course = e.data[3];
   const double speed = e.data[4];
   if (ok && std::isfinite(course) && std::isfinite(speed) &&

@@ -73,6 +73,7 @@ struct EstimatorStats {
   std::int64_t replayed_events = 0;
   std::int64_t numerical_failures = 0;
   std::int64_t consecutive_gnss_rejections = 0;
+  std::int64_t gnss_reacquisitions = 0;  // estimate reset to GNSS after rejections in a row
   std::array<UpdateCounts, kMeasurementKinds> updates{};
 };
 
@@ -129,6 +130,7 @@ class StateEstimator {
   Outcome apply_gnss(const Event& event, Estimate* s);
   Outcome apply_wheels(const Event& event, Estimate* s);
   void initialize_from_gnss(const Event& event, Estimate* s) const;
+  void reacquire_from_gnss(const Event& event, Estimate* s) const;
   void predict_to(double stamp, Estimate* s);
   template <int M>
   bool update(const Linearized<M>& m, double gate_chi2, MeasurementKind kind, Estimate* s);

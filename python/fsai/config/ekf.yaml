@@ -39,6 +39,8 @@ ekf:
     course_sigma_deg: 1.0
     speed_sigma_mps: 0.1
     velocity_gate_chi2: 13.82
+    reacquire_after_rejections: 30  # fixes rejected in a row: pose set again from GNSS (0 never)
+    reacquire_yaw_sigma_deg: 30.0  # heading sigma after that
   wheels:  # rear wheels; noise grows with speed and with |longitudinal acceleration| (slip)
     speed_sigma_mps: 0.05
     speed_sigma_fraction: 0.01
