@@ -194,3 +194,16 @@ def test_unknown_mission_is_refused():
                              "ebs-test"}  # fmt: skip
     with pytest.raises(ValueError, match="unknown mission"):
         make_mission("drag-race")
+
+
+def test_lap_counter_behind_a_skewed_line_waits_for_the_first_crossing():
+    # A line from a partial view of the big cones (one on the left, two on the right) is
+    # skewed: the staged car is behind it but abreast of its end. The first crossing starts
+    # the lap; it is not a lap.
+    line = line_from_cones(np.array([[4.2, -1.3], [7.7, 2.2], [7.9, -1.1]]), 0.0, 0.0, 0.0)
+    assert line is not None
+    counter = LapCounter(line, arm_distance_m=5.0)
+    counter.update(0.0, 0.0)
+    assert not counter.started
+    laps = [counter.update(x, 0.5) for x in np.arange(0.1, 25.0, 0.1)]
+    assert counter.started and not any(laps) and counter.laps == 0

@@ -66,3 +66,26 @@ def test_the_stack_starts_localised_at_the_start_pose_and_drives_off():
         assert math.hypot(p.x - sim.state.x, p.y - sim.state.y) < 0.2
         assert sim.state.speed > 2.0
         assert len(pipeline.info.tracks) >= 6
+
+
+def test_the_side_memory_labels_the_cones_beside_the_path():
+    p = Pipeline(make_mission("autocross"))
+    xs = np.arange(0.0, 20.0, 0.5)
+    path = centre_path_of(np.column_stack([xs, np.zeros_like(xs)]), closed=False)
+    cones = np.array([[3.0, 1.8], [3.0, -1.8], [6.0, 5.0], [30.0, 1.8]])
+    ids = np.array([1, 2, 3, 4])
+    dist = np.hypot(cones[:, 0], cones[:, 1])
+    for _ in range(3):
+        p._vote_sides(path, cones, ids, dist)
+    # left, right; too far to the side, too far from the car: no vote
+    assert p._sides == {1: 3, 2: -3}
+
+
+def test_the_lookahead_shortens_in_bends_only():
+    p = Pipeline(make_mission("autocross"))
+    xs = np.arange(0.0, 20.0, 0.5)
+    straight = np.column_stack([xs, np.zeros_like(xs)])
+    assert p._lookahead_speed(straight, 8.0) == 8.0
+    a = np.linspace(0.0, math.pi / 2, 40)
+    bend = np.column_stack([5.0 * np.sin(a), 5.0 - 5.0 * np.cos(a)])  # radius 5 m
+    assert p._lookahead_speed(bend, 8.0) < 8.0

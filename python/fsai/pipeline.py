@@ -36,7 +36,7 @@ from fsai.perception.lidar import SIZE_LARGE, ConeTracker, LidarConeDetector
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
 from fsai.sim.vehicle import VehicleCommand
 
-UNKNOWN_CLASS, BIG_ORANGE_CLASS = 4, 3
+UNKNOWN_CLASS, BIG_ORANGE_CLASS, BLUE, YELLOW = 4, 3, 2, 1
 
 
 class Readings(Protocol):
@@ -67,7 +67,23 @@ class PipelineConfig:
     path_end_speed_mps: float = 3.0  # the speed profile's speed at the end of the seen path
     speed_preview_s: float = 0.2  # the target speed is the profile's this far ahead
     stuck_s: float = 5.0  # wanting to move but at rest this long: the car is stuck
-    path: PathConfig = field(default_factory=PathConfig)
+    # The planner sees no cone farther than this behind the car: a path never turns back
+    # through the cones already passed (where a track folds back on itself, those bound
+    # another stretch).
+    cone_behind_m: float = 2.0
+    # Side memory: a cone the planned path passes near the car, on the same side scan after
+    # scan, is handed to the planner as a left (blue) or right (yellow) boundary cone; a
+    # candidate that crosses to another stretch of the track must then pass a remembered
+    # boundary on the wrong side (the colour penalty). Votes: +1 left, -1 right per scan.
+    side_range_m: float = 8.0  # cones within this distance of the car are voted on
+    side_along_m: float = 8.0  # ... and beside the first this many metres of the path
+    side_lateral_m: tuple[float, float] = (0.7, 3.5)  # ... at this lateral distance from it
+    side_votes_to_label: int = 3
+    side_votes_max: int = 8
+    # Pure pursuit's lookahead in curves: short enough that cutting the corner of a bend of
+    # curvature k moves the car at most this far inside (L^2 k / 2).
+    corner_cut_m: float = 0.35
+    path: PathConfig = field(default_factory=lambda: PathConfig(colour_weight=6.0))
     profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=5.0, max_speed_mps=10.0)
     )
@@ -166,6 +182,7 @@ class Pipeline:
         self._pose: Pose2D | None = None
         self._tracks: TrackedConeArray | None = None
         self._still_since: float | None = None
+        self._sides: dict[int, int] = {}  # track id -> side votes (+ left, - right)
 
     # --- the cycle -------------------------------------------------------------------------
 
@@ -218,18 +235,76 @@ class Pipeline:
 
     def _plan(self, tracks: TrackedConeArray, p: Pose2D) -> None:
         """The local centre path from the tracked cones around the car, and its speeds."""
+        cfg = self.config
         t = tracks.tracks
         xy = np.column_stack([t["x_odom"], t["y_odom"]]).astype(np.float64)
-        near = np.hypot(xy[:, 0] - p.x, xy[:, 1] - p.y) <= self.config.cone_radius_m
-        # LiDAR cones carry no colour: big ones are big orange, the rest unknown.
+        c, s = math.cos(p.yaw), math.sin(p.yaw)
+        ahead = (xy[:, 0] - p.x) * c + (xy[:, 1] - p.y) * s
+        dist = np.hypot(xy[:, 0] - p.x, xy[:, 1] - p.y)
+        near = (dist <= cfg.cone_radius_m) & (ahead >= -cfg.cone_behind_m)
+        # LiDAR cones carry no colour: big ones are big orange, the rest unknown, unless the
+        # side memory knows which boundary they are.
         classes = np.where(t["size_class"] == SIZE_LARGE, BIG_ORANGE_CLASS, UNKNOWN_CLASS)
-        path = plan_path(xy[near], classes[near], (p.x, p.y, p.yaw), self.config.path)
+        ids = t["id"].astype(np.int64)
+        votes = np.array([self._sides.get(int(i), 0) for i in ids], dtype=np.int64)
+        classes = np.where(votes >= cfg.side_votes_to_label, BLUE, classes)
+        classes = np.where(votes <= -cfg.side_votes_to_label, YELLOW, classes)
+        path = plan_path(xy[near], classes[near], (p.x, p.y, p.yaw), cfg.path)
         if path is None or len(path.xy) < 2:
             return
+        self._vote_sides(path, xy, ids, dist)
         speed = math.hypot(p.vx, p.vy)
         self._path, self._path_t = path, self._t
         self._speeds = speed_profile(path, self.config.profile, v_start_mps=speed,
                                      v_end_mps=self.config.path_end_speed_mps)  # fmt: skip
+
+    def _vote_sides(
+        self, path: CentrePath, xy: np.ndarray, ids: np.ndarray, dist: np.ndarray
+    ) -> None:
+        """One vote per cone near the car beside the start of the path: left or right."""
+        cfg = self.config
+        first = path.s <= cfg.side_along_m
+        if first.sum() < 2:
+            return
+        pxy, heading = path.xy[first], path.heading[first]
+        sel = np.flatnonzero(dist <= cfg.side_range_m)
+        if len(sel) == 0:
+            return
+        d = xy[sel, None, :] - pxy[None, :, :]
+        nearest = np.argmin(np.hypot(d[..., 0], d[..., 1]), axis=1)
+        off = d[np.arange(len(sel)), nearest]
+        h = heading[nearest]
+        along = np.cos(h) * off[:, 0] + np.sin(h) * off[:, 1]
+        lateral = -np.sin(h) * off[:, 0] + np.cos(h) * off[:, 1]
+        lo, hi = cfg.side_lateral_m
+        inner = (nearest > 0) & (nearest < len(pxy) - 1)  # abreast the path, not off its ends
+        ok = inner & (np.abs(along) < 1.0) & (np.abs(lateral) >= lo) & (np.abs(lateral) <= hi)
+        cap = cfg.side_votes_max
+        for i, lat in zip(ids[sel[ok]].tolist(), lateral[ok].tolist(), strict=True):
+            v = self._sides.get(i, 0) + (1 if lat > 0 else -1)
+            self._sides[i] = max(-cap, min(cap, v))
+
+    def _lookahead_speed(self, path_xy: np.ndarray, speed: float) -> float:
+        """The speed to give pure pursuit: its own lookahead for `speed`, shortened in bends."""
+        pp = self.pure_pursuit.config
+        ld = min(max(pp.k_ld_s * speed + pp.l_fc_m, pp.lookahead_min_m), pp.lookahead_max_m)
+        if len(path_xy) < 3 or pp.k_ld_s <= 0.0:
+            return speed
+        # The sharpest bend within the lookahead: its curvature from three points 1 m apart.
+        steps = np.hypot(*np.diff(path_xy, axis=0).T)
+        s = np.concatenate([[0.0], np.cumsum(steps)])
+        within = path_xy[s <= ld + 1.0]
+        if len(within) < 3:
+            return speed
+        head = np.unwrap(np.arctan2(*np.diff(within, axis=0).T[::-1]))
+        seg = np.maximum(steps[: len(head)], 1e-3)
+        kappa = float(np.max(np.abs(np.diff(head)) / seg[1:])) if len(head) > 1 else 0.0
+        if kappa <= 1e-6:
+            return speed
+        ld_corner = math.sqrt(2.0 * self.config.corner_cut_m / kappa)
+        if ld_corner >= ld:
+            return speed
+        return max((ld_corner - pp.l_fc_m) / pp.k_ld_s, 0.0)
 
     def _big_cones(self) -> np.ndarray:
         if self._tracks is None:
@@ -326,7 +401,8 @@ class Pipeline:
         idx = path_ahead(path.xy, path.closed, p.x, p.y, self.config.path_ahead_m)
         local = path.xy[idx]
         self.info.path_odom = local
-        cmd = self.pure_pursuit.compute(path_to_base_link(local, p), speed, self._dt)
+        lookahead_speed = self._lookahead_speed(local, speed)
+        cmd = self.pure_pursuit.compute(path_to_base_link(local, p), lookahead_speed, self._dt)
         self.info.steering_rad = cmd.steering_rad
         return cmd.steering_rad
 

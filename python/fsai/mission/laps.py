@@ -118,8 +118,9 @@ class LapCounter:
         p = np.array([x, y], dtype=np.float64)
         prev, self._prev = self._prev, p
         if prev is None:
-            s, lat = self.line.to_line_frame(p)
-            if s >= 0.0 or abs(lat) > self.line.half_length_m + self.margin_m:
+            # Behind the line (even abreast of its end: a line found from a partial view of
+            # the big cones can be skewed) the lap starts on the first forward crossing.
+            if self.line.to_line_frame(p)[0] >= 0.0:
                 self.started = True
             return False
         if np.linalg.norm(p - self.line.centre) >= self.arm_distance_m:
