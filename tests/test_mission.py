@@ -207,3 +207,15 @@ def test_lap_counter_behind_a_skewed_line_waits_for_the_first_crossing():
     assert not counter.started
     laps = [counter.update(x, 0.5) for x in np.arange(0.1, 25.0, 0.1)]
     assert counter.started and not any(laps) and counter.laps == 0
+
+
+def test_ideal_acceleration_time_is_bounded_by_the_cars_limits():
+    from fsai.mission.ideal import ideal_acceleration_time_s
+    from fsai.sim.vehicle import load_vehicle_params
+
+    p = load_vehicle_params()
+    ideal = ideal_acceleration_time_s(p)
+    a_max = p.axle_torque_limit_nm / (p.tyre_radius_m * p.mass_kg)  # no car beats this
+    assert ideal > (2 * 75.0 / a_max) ** 0.5
+    assert ideal < 12.0
+    assert ideal_acceleration_time_s(p, length_m=20.0) < ideal

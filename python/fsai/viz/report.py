@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fsai.mission.ideal import ideal_acceleration_time_s
+
 SCHEMA_VERSION = 1
 
 
@@ -115,6 +117,10 @@ def build_report(record: RunRecord, referee_state) -> dict:
         "referee_dnf_reason": referee_state.dnf_reason,
         "estimator_problems": list(record.problems),
     }
+    if record.mission == "acceleration":
+        ideal = ideal_acceleration_time_s()
+        report["ideal_time_s"] = round(ideal, 3)  # the same vehicle model at full torque
+        report["time_over_ideal"] = round(total / ideal, 4) if lap_times else None
     if record.can is not None:
         report["can"] = dict(record.can)
     return report
