@@ -65,8 +65,14 @@ def test_clear_errors(tree: TransformTree):
     tree.set_static("world", "elsewhere", np.eye(4))
     with pytest.raises(FrameError, match="not connected"):
         tree.lookup("elsewhere", "base_link")
-    with pytest.raises(ValueError, match="orthonormal"):
+    with pytest.raises(ValueError, match="not a proper rotation"):
         tree.set_static("base_link", "bad", np.diag([2.0, 1.0, 1.0, 1.0]))
+    with pytest.raises(ValueError, match="not a proper rotation"):  # a mirror
+        tree.set_static("base_link", "mirror", np.diag([1.0, -1.0, 1.0, 1.0]))
+    with pytest.raises(ValueError, match="not a proper rotation"):
+        tree.set_transform("odom", "base_link", 9.0, np.diag([1.0, 1.0, 2.0, 1.0]))
+    with pytest.raises(ValueError, match="last row"):
+        tree.set_static("base_link", "skew", np.vstack([np.eye(4)[:3], [0.0, 0.0, 1.0, 1.0]]))
 
 
 def test_buffer_forgets_old_transforms():

@@ -123,3 +123,8 @@ def test_detectors_run_in_threads(settings, mount):
     for k in range(2):
         for got, want in zip(results[k], alone, strict=True):
             np.testing.assert_array_equal(got, want)
+
+
+def test_a_scan_in_another_frame_is_a_clear_error(detector):
+    with pytest.raises(ValueError, match="lidar_link"):
+        detector.detect(PointCloud(0.0, "base_link", np.zeros((10, 4), np.float32)))

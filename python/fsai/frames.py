@@ -86,6 +86,19 @@ class _Edge:
         return transform_from(xyz, _slerp(self.quat[i - 1], self.quat[i], a))
 
 
+
+def _rigid(parent: str, child: str, T_parent_child: np.ndarray) -> np.ndarray:
+    """The transform as a float64 4 x 4 after checking it is a finite rigid motion."""
+    T = np.asarray(T_parent_child, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ValueError(f"{parent} -> {child}: expected a finite 4 x 4 transform")
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0.0:
+        raise ValueError(f"{parent} -> {child}: the rotation is not a proper rotation")
+    if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0)):
+        raise ValueError(f"{parent} -> {child}: the last row must be 0 0 0 1")
+    return T.copy()
+
 class TransformTree:
     """Frames and their transforms; `lookup(target, source, stamp)` gives T_target_source."""
 
@@ -116,11 +129,7 @@ class TransformTree:
 
     def set_static(self, parent: str, child: str, T_parent_child: np.ndarray) -> None:
         """Sets a fixed transform (a 4 x 4 rigid transform of the child in the parent)."""
-        T = np.asarray(T_parent_child, dtype=np.float64)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-            raise ValueError(f"{parent} -> {child}: expected a finite 4 x 4 transform")
-        if not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6):
-            raise ValueError(f"{parent} -> {child}: the rotation is not orthonormal")
+        T = _rigid(parent, child, T_parent_child)
         self._check_parent(parent, child)
         self._edges[child] = _Edge(parent=parent, static=T.copy())
 
@@ -128,9 +137,9 @@ class TransformTree:
         self, parent: str, child: str, stamp: float, T_parent_child: np.ndarray
     ) -> None:
         """Adds a stamped transform to the child's buffer (a static one becomes dynamic)."""
-        T = np.asarray(T_parent_child, dtype=np.float64)
-        if T.shape != (4, 4) or not np.all(np.isfinite(T)) or not np.isfinite(stamp):
-            raise ValueError(f"{parent} -> {child}: expected a finite stamp and 4 x 4 transform")
+        if not np.isfinite(stamp):
+            raise ValueError(f"{parent} -> {child}: expected a finite stamp, got {stamp!r}")
+        T = _rigid(parent, child, T_parent_child)
         self._check_parent(parent, child)
         edge = self._edges.get(child)
         if edge is None or edge.static is not None:

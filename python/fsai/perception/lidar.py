@@ -75,6 +75,8 @@ class LidarConeDetector:
 
     def detect(self, cloud: PointCloud) -> ConeArray:
         """Detects the cones of one scan; an empty or all-NaN scan gives an empty array."""
+        if cloud.frame_id != "lidar_link":
+            raise ValueError(f"the scan must be in lidar_link, got {cloud.frame_id!r}")
         cones = self._detector.detect(cloud.points, self.settings.base_T_lidar)
         return ConeArray(stamp=cloud.stamp, frame_id="base_link", cones=cones)
 
