@@ -77,3 +77,24 @@ def test_a_run_without_lidar_stops_says_why_and_still_reports(tmp_path):
 def test_a_bad_track_is_a_clear_error(capsys):
     assert main(["--track", "no_such_track", "--no-progress"]) == 2
     assert "no track 'no_such_track'" in capsys.readouterr().err
+
+
+def test_the_same_seed_gives_the_same_run(tmp_path):
+    """Determinism: every decision depends on simulated time only, so two runs with the same
+    seed give identical reports (wall-clock fields aside)."""
+    reports = [
+        run(
+            RunOptions(
+                mission="autocross",
+                track="eufs_peanut",
+                out=tmp_path / name,
+                progress=False,
+                max_time_s=12.0,
+            )
+        )
+        for name in ("a", "b")
+    ]
+    wall = {"wall_time_s", "rtf", "out"}
+    a, b = ({k: v for k, v in r.items() if k not in wall} for r in reports)
+    assert a["sim_time_s"] > 10.0
+    assert a == b
