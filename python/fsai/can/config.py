@@ -7,13 +7,10 @@ a non-finite number is a ConfigError that names the key.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from fsai.config import ConfigError, default_path, load_yaml
+from fsai.config import ConfigError, apply_mapping, default_path, load_yaml
 
 
 @dataclass
@@ -92,44 +89,10 @@ class CanConfig:
         return v.steer_max_deg_2026 if self.variant == "2026" else v.steer_max_deg_2021
 
 
-def _apply(target: Any, mapping: dict[str, Any], where: str) -> None:
-    if not isinstance(mapping, dict):
-        raise ConfigError(f"{where}: expected a mapping, got {mapping!r}")
-    fields = {f.name: f for f in dataclasses.fields(target)}
-    for key, value in mapping.items():
-        name = f"{where}.{key}"
-        if key not in fields:
-            raise ConfigError(f"{name}: unknown parameter")
-        current = getattr(target, key)
-        if dataclasses.is_dataclass(current):
-            _apply(current, value, name)
-        elif isinstance(current, tuple):
-            if not isinstance(value, list) or not all(_is_number(v) for v in value):
-                raise ConfigError(f"{name}: expected a list of numbers, got {value!r}")
-            setattr(target, key, tuple(float(v) for v in value))
-        elif isinstance(current, str):
-            if not isinstance(value, str):
-                raise ConfigError(f"{name}: expected a string, got {value!r}")
-            setattr(target, key, value)
-        elif isinstance(current, int):
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(f"{name}: expected an integer, got {value!r}")
-            setattr(target, key, value)
-        else:
-            if not _is_number(value):
-                raise ConfigError(f"{name}: expected a finite number, got {value!r}")
-            setattr(target, key, float(value))
-
-
-def _is_number(value: object) -> bool:
-    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
-
-
 def load_can_config(path: str | Path | None = None) -> CanConfig:
     """The CAN configuration from `path` (default: the packaged can.yaml)."""
     path = Path(path) if path is not None else default_path("can.yaml")
-    config = CanConfig()
-    _apply(config, load_yaml(path), str(path))
+    config = apply_mapping(CanConfig(), load_yaml(path), str(path))
     if config.variant not in ("2021", "2026"):
         raise ConfigError(f"{path}: variant: expected 2021 or 2026, got {config.variant!r}")
     for section in (config.ai, config.vcu):

@@ -50,6 +50,18 @@ def _convert(current: object, value: object, where: str) -> object:
             names = ", ".join(m.lower() for m in members)
             raise ConfigError(f"{where}: expected one of {names}, got {value!r}")
         return members[value.upper()]
+    if isinstance(current, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if isinstance(current, tuple):
+        ok = isinstance(value, list | tuple) and all(
+            not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
+            for v in value
+        )
+        if not ok:
+            raise ConfigError(f"{where}: expected a list of finite numbers, got {value!r}")
+        return tuple(float(v) for v in value)
     if isinstance(current, bool):
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: expected true or false, got {value!r}")
@@ -68,7 +80,9 @@ def _convert(current: object, value: object, where: str) -> object:
 
 
 def apply_mapping(target: Any, mapping: dict[str, Any], where: str = "config") -> Any:
-    """Sets the attributes of `target` (a bound C++ config struct) from a nested mapping."""
+    """Sets the attributes of `target` (a bound C++ config struct or a mutable dataclass) from a
+    nested mapping: sections recurse, enums take their names, numbers, strings and lists of
+    numbers are checked."""
     if not isinstance(mapping, dict):
         raise ConfigError(f"{where}: expected a mapping, got {mapping!r}")
     for key, value in mapping.items():
@@ -77,7 +91,7 @@ def apply_mapping(target: Any, mapping: dict[str, Any], where: str = "config") -
             raise ConfigError(f"{name}: unknown parameter")
         current = getattr(target, key)
         if isinstance(value, dict):
-            if isinstance(current, bool | int | float) or _is_enum(current):
+            if isinstance(current, bool | int | float | str | tuple) or _is_enum(current):
                 raise ConfigError(f"{name}: expected a value, got a mapping")
             apply_mapping(current, value, name)
         else:
