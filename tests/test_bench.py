@@ -50,8 +50,9 @@ def test_dump_scans_for_the_replay_tool(tmp_path: Path):
 def test_baseline_ground_matches_the_cpp_estimate(settings, mount):
     from fsai.perception.lidar import LidarConeDetector
     from fsai.sim import synthetic_lidar as sim
+    from fsai.sim import synthetic_scenes as scenes
 
-    scene = sim.curved_track_scene(np.random.default_rng(0), slope=(0.015, -0.01))
+    scene = scenes.curved_track_scene(np.random.default_rng(0), slope=(0.015, -0.01))
     scan = sim.render_scan(scene, mount, sim.LidarModel(), np.random.default_rng(0))
     detector = LidarConeDetector(settings)
     detector.detect_points(scan.points)

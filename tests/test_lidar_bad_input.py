@@ -11,6 +11,7 @@ from fsai._core import perception as core
 from fsai.msgs import ConeArray, PointCloud
 from fsai.perception.lidar import ConeTracker, LidarConeDetector
 from fsai.sim import synthetic_lidar as sim
+from fsai.sim import synthetic_scenes as scenes
 
 
 @pytest.fixture
@@ -19,7 +20,7 @@ def detector(settings) -> LidarConeDetector:
 
 
 def _scan(mount: np.ndarray, seed: int = 0) -> np.ndarray:
-    scene = sim.curved_track_scene(np.random.default_rng(seed), distractors=True)
+    scene = scenes.curved_track_scene(np.random.default_rng(seed), distractors=True)
     return sim.render_scan(scene, mount, sim.LidarModel(), np.random.default_rng(seed)).points
 
 

@@ -9,6 +9,7 @@ from conftest import body_returns
 from fsai.perception.evaluation import accumulate, evaluate_detections, match_cones
 from fsai.perception.lidar import SIZE_LARGE, SIZE_SMALL, LidarConeDetector
 from fsai.sim import synthetic_lidar as sim
+from fsai.sim import synthetic_scenes as scenes
 
 BANDS = ((0.0, 10.0), (10.0, 20.0), (20.0, 30.0), (30.0, 40.0))
 
@@ -33,7 +34,7 @@ def _run(detector, scenes, mount, min_h, keep_no_return=False):
 
 
 def _scenes(n: int, **kwargs) -> list[tuple[int, sim.Scene]]:
-    return [(s, sim.curved_track_scene(np.random.default_rng(s), **kwargs)) for s in range(n)]
+    return [(s, scenes.curved_track_scene(np.random.default_rng(s), **kwargs)) for s in range(n)]
 
 
 @pytest.mark.parametrize(
@@ -61,7 +62,7 @@ def test_recall_precision_and_position_error(settings, mount, kwargs):
 
 
 def test_organised_scan_with_nan_rows_gives_the_same_cones(settings, mount):
-    scene = sim.curved_track_scene(np.random.default_rng(3), distractors=True)
+    scene = scenes.curved_track_scene(np.random.default_rng(3), distractors=True)
     model = sim.LidarModel()
     dense = sim.render_scan(scene, mount, model, np.random.default_rng(9), keep_no_return=True)
     sparse = sim.render_scan(scene, mount, model, np.random.default_rng(9))
@@ -78,12 +79,12 @@ def test_distractors_are_not_cones(settings, mount):
     model = sim.LidarModel()
     rejected = 0
     for seed in range(6):
-        scene = sim.curved_track_scene(np.random.default_rng(seed), distractors=True)
+        scene = scenes.curved_track_scene(np.random.default_rng(seed), distractors=True)
         scan = sim.render_scan(scene, mount, model, np.random.default_rng(seed))
         cones = detector.detect_points(scan.points)
         xy = np.column_stack([cones["x"], cones["y"]])
         for obj in [*scene.cylinders, *scene.boxes]:
-            near = sim.footprint_distance(xy, obj) < 0.3 if len(xy) else np.zeros(0, bool)
+            near = scenes.footprint_distance(xy, obj) < 0.3 if len(xy) else np.zeros(0, bool)
             assert not near.any(), f"a {obj.kind} was reported as a cone (seed {seed})"
         outcomes = detector.stats["clusters_by_outcome"]
         rejected += outcomes["too_wide"] + outcomes["under_tall_object"]
@@ -91,7 +92,7 @@ def test_distractors_are_not_cones(settings, mount):
 
 
 def test_ground_plane_follows_a_slope(settings, mount):
-    scene = sim.curved_track_scene(np.random.default_rng(5), slope=(0.02, 0.01))
+    scene = scenes.curved_track_scene(np.random.default_rng(5), slope=(0.02, 0.01))
     scan = sim.render_scan(scene, mount, sim.LidarModel(), np.random.default_rng(5))
     detector = LidarConeDetector(settings)
     detector.detect_points(scan.points)
@@ -101,7 +102,7 @@ def test_ground_plane_follows_a_slope(settings, mount):
 
 
 def test_ground_missing_in_a_sector(settings, mount):
-    scene = sim.curved_track_scene(np.random.default_rng(2), slope=(0.015, 0.0))
+    scene = scenes.curved_track_scene(np.random.default_rng(2), slope=(0.015, 0.0))
     scene.ground_dropout_sectors = [(-np.pi / 4, np.pi / 4)]  # nothing from the ground ahead
     scan = sim.render_scan(scene, mount, sim.LidarModel(), np.random.default_rng(2))
     detector = LidarConeDetector(settings)
@@ -121,7 +122,7 @@ def test_size_classes(settings, mount):
     model = sim.LidarModel()
     right = wrong = 0
     for seed in range(6):
-        scene = sim.curved_track_scene(np.random.default_rng(seed))
+        scene = scenes.curved_track_scene(np.random.default_rng(seed))
         scan = sim.render_scan(scene, mount, model, np.random.default_rng(seed))
         cones = detector.detect_points(scan.points)
         xy = np.column_stack([cones["x"], cones["y"]])
@@ -136,7 +137,7 @@ def test_size_classes(settings, mount):
 
 
 def test_confidence_is_higher_near(settings, mount):
-    scene = sim.curved_track_scene(np.random.default_rng(4))
+    scene = scenes.curved_track_scene(np.random.default_rng(4))
     scan = sim.render_scan(scene, mount, sim.LidarModel(), np.random.default_rng(4))
     cones = LidarConeDetector(settings).detect_points(scan.points)
     assert np.all((cones["confidence"] >= 0.5) & (cones["confidence"] <= 1.0))

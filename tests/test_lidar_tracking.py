@@ -10,6 +10,7 @@ from fsai.msgs import PointCloud
 from fsai.perception.evaluation import match_cones
 from fsai.perception.lidar import ConeTracker, LidarConeDetector
 from fsai.sim import synthetic_lidar as sim
+from fsai.sim import synthetic_scenes as scenes
 
 
 def _pose(x: float, y: float, yaw: float) -> np.ndarray:
@@ -21,7 +22,7 @@ def _pose(x: float, y: float, yaw: float) -> np.ndarray:
 
 def _drive(settings, seed: int, scans: int, speed_mps: float):
     """Yields (pose, scan, tracks) along the centreline at 10 Hz; the scene is the odom frame."""
-    scene = sim.curved_track_scene(np.random.default_rng(seed), length_m=120.0, distractors=True)
+    scene = scenes.curved_track_scene(np.random.default_rng(seed), length_m=120.0, distractors=True)
     scene.ego_box = None
     centre = scene.centreline_xy
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(centre, axis=0).T))])

@@ -16,12 +16,11 @@ from fsai.sim.synthetic_lidar import (
     LidarModel,
     Scene,
     cone_blind_bands,
-    curved_track_scene,
     default_ego_box,
-    footprint_distance,
     mount_transform,
     render_scan,
 )
+from fsai.sim.synthetic_scenes import curved_track_scene, footprint_distance
 
 MODEL = LidarModel()
 NOISELESS = LidarModel(range_noise_std_m=0.0)

@@ -16,6 +16,7 @@ from fsai.msgs import PointCloud
 from fsai.perception.evaluation import evaluate_detections, match_cones
 from fsai.perception.lidar import ConeTracker, LidarConeDetector, load_lidar_settings
 from fsai.sim import synthetic_lidar as sim
+from fsai.sim import synthetic_scenes as scenes
 
 SIZE_NAMES = {0: "small", 1: "large", 2: "?"}
 
@@ -31,7 +32,7 @@ def single_scan(seed: int) -> None:
     settings = load_lidar_settings()
     mount = settings.base_T_lidar
     rng = np.random.default_rng(seed)
-    scene = sim.curved_track_scene(rng, slope=(0.01, 0.005), distractors=True, clutter=True)
+    scene = scenes.curved_track_scene(rng, slope=(0.01, 0.005), distractors=True, clutter=True)
     scan = sim.render_scan(scene, mount, sim.LidarModel(), rng, keep_no_return=True)
     detector = LidarConeDetector(settings)
     cones = detector.detect(PointCloud(0.0, "lidar_link", scan.points))
@@ -70,7 +71,7 @@ def short_drive(seed: int, scans: int = 30, speed_mps: float = 10.0) -> None:
     """Drives along the track's centreline at 10 Hz: the tracker confirms and smooths cones."""
     settings = load_lidar_settings()
     mount = settings.base_T_lidar
-    scene = sim.curved_track_scene(np.random.default_rng(seed), length_m=120.0)
+    scene = scenes.curved_track_scene(np.random.default_rng(seed), length_m=120.0)
     scene.ego_box = None  # the scene is the odom frame here; the car moves through it
     centre = scene.centreline_xy
     step = np.hypot(*np.diff(centre, axis=0).T)

@@ -24,6 +24,7 @@ from fsai.benchmarks.lidar_baseline import detect_cones_paper
 from fsai.perception.evaluation import DetectionMetrics, accumulate, evaluate_detections
 from fsai.perception.lidar import load_lidar_settings
 from fsai.sim import synthetic_lidar as sim
+from fsai.sim import synthetic_scenes as scenes
 
 BANDS = ((0.0, 10.0), (10.0, 20.0), (20.0, 30.0), (30.0, 40.0))
 
@@ -47,7 +48,7 @@ def make_scans(n: int, seed: int, base_T_lidar: np.ndarray, min_height_m: float)
     for i in range(n):
         rng = np.random.default_rng([seed, i])
         slope = tuple(rng.uniform(-0.02, 0.02, size=2))
-        scene = sim.curved_track_scene(
+        scene = scenes.curved_track_scene(
             rng, length_m=120.0, slope=slope, distractors=True, clutter=True
         )
         scan = sim.render_scan(scene, base_T_lidar, model, rng, keep_no_return=True)
