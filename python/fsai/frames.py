@@ -86,7 +86,6 @@ class _Edge:
         return transform_from(xyz, _slerp(self.quat[i - 1], self.quat[i], a))
 
 
-
 def _rigid(parent: str, child: str, T_parent_child: np.ndarray) -> np.ndarray:
     """The transform as a float64 4 x 4 after checking it is a finite rigid motion."""
     T = np.asarray(T_parent_child, dtype=np.float64)
@@ -98,6 +97,7 @@ def _rigid(parent: str, child: str, T_parent_child: np.ndarray) -> np.ndarray:
     if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0)):
         raise ValueError(f"{parent} -> {child}: the last row must be 0 0 0 1")
     return T.copy()
+
 
 class TransformTree:
     """Frames and their transforms; `lookup(target, source, stamp)` gives T_target_source."""
