@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from fsai.estimation import load_ekf_settings
 from fsai.estimation.ekf import StateEstimator
@@ -12,12 +13,17 @@ from fsai.sim.inertial_sensors import GnssModel
 from fsai.sim.scripted_drive import ScriptedDrive, Segment
 
 
-def test_same_estimates_as_filterpy():
+@pytest.mark.parametrize(
+    "rear_slip, understeer", [(0.0, 0.0), (0.004, 0.0007)], ids=["kinematic", "tyres"]
+)
+def test_same_estimates_as_filterpy(rear_slip: float, understeer: float):
     script = [Segment(1.0), Segment(3.0, accel_mps2=2.0), Segment(4.0, curvature_1pm=0.05),
               Segment(2.0, accel_mps2=-2.0, curvature_1pm=0.0), Segment(1.0)]  # fmt: skip
     drive = ScriptedDrive(script, yaw0=0.4)
     log = simulate_log(drive, GnssModel.rtk(), seed=3)
     settings = load_ekf_settings()
+    settings.ekf.steering.rear_slip_rad_per_mps2 = rear_slip
+    settings.ekf.steering.understeer_rad_per_mps2 = understeer
     x0 = np.zeros(9)
     x0[2] = 0.4  # base_link at the origin, heading 0.4 rad
     P0 = np.diag([1e-3, 1e-3, 1e-3, 0.04, 0.04, 1e-3, 1e-4, 0.04, 0.04])

@@ -143,6 +143,27 @@ def test_skidpad_drives_right_twice_left_twice_then_exits():
     assert d.path_odom[-1, 0] > d.path_odom[0, 0] + 30.0  # straight on along the exit
 
 
+def test_skidpad_anchors_on_the_line_once_its_cones_are_seen():
+    # At the start no big cone is seen: the line is a guess staging_m (15 m) ahead. The real line
+    # is 14.4 m ahead; the circles must move onto it before the car gets there.
+    m = make_mission("skidpad", MissionConfig(start_delay_s=0.0))
+    none = np.zeros((0, 2))
+    m.update(_inp(0.0, 0.0, 0.0, big=none))
+    assert m.counter.line.centre[0] == pytest.approx(15.0)
+    big = np.array([[12.9, 1.8], [12.9, -1.8], [15.9, 1.8], [15.9, -1.8]])
+    d = m.update(_inp(0.05, 2.0, 0.0, big=big))
+    assert m.counter.line.centre[0] == pytest.approx(14.4)
+    assert d.path_odom[:, 1].min() == pytest.approx(-18.25, abs=0.1)
+    # Close to the line it is left alone (a partial view must not move the path under the car).
+    m.update(_inp(0.1, 12.0, 0.0, big=big[2:]))
+    assert m.counter.line.centre[0] == pytest.approx(14.4)
+    t, x = 0.1, 12.0
+    while m.loop_name() == "entry":
+        t, x = t + 0.05, x + 0.25
+        m.update(_inp(t, x, 0.0, big=big[2:]))
+    assert x == pytest.approx(14.5) and m.counter.line.centre[0] == pytest.approx(14.4)
+
+
 def test_inspection_a_sweeps_then_spins_then_brakes_to_rest():
     m = make_mission("inspection")
     steer, phases = [], []

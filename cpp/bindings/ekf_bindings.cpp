@@ -314,9 +314,13 @@ void define_configs(py::module_& m) {
           FSAI_FIELD(WheelConfig, speed_sigma_fraction) FSAI_FIELD(WheelConfig, slip_sigma_per_mps2)
               FSAI_FIELD(WheelConfig, max_rpm) FSAI_FIELD(WheelConfig, gate_chi2);
   py::class_<SteeringConfig>(m, "SteeringConfig")
-      .def(py::init<>()) FSAI_FIELD(SteeringConfig, lateral_velocity_sigma_mps) FSAI_FIELD(
-          SteeringConfig, yaw_rate_sigma_rad_s) FSAI_FIELD(SteeringConfig, slip_sigma_per_mps2)
-          FSAI_FIELD(SteeringConfig, max_abs_angle_deg) FSAI_FIELD(SteeringConfig, gate_chi2);
+      .def(py::init<>()) FSAI_FIELD(SteeringConfig, lateral_velocity_sigma_mps)
+          FSAI_FIELD(SteeringConfig, yaw_rate_sigma_rad_s)
+              FSAI_FIELD(SteeringConfig, slip_sigma_per_mps2)
+                  FSAI_FIELD(SteeringConfig, rear_slip_rad_per_mps2)
+                      FSAI_FIELD(SteeringConfig, understeer_rad_per_mps2)
+                          FSAI_FIELD(SteeringConfig, max_abs_angle_deg)
+                              FSAI_FIELD(SteeringConfig, gate_chi2);
   py::class_<StandstillConfig>(m, "StandstillConfig")
       .def(py::init<>()) FSAI_FIELD(StandstillConfig, max_rpm)
           FSAI_FIELD(StandstillConfig, velocity_sigma_mps)

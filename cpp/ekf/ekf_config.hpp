@@ -63,12 +63,20 @@ struct WheelConfig {
   double gate_chi2 = 13.82;
 };
 
-// The single-track kinematic constraint at the rear axle: vy = 0, r = vx tan(steer) / L.
+// The single-track constraint at the rear axle: vy = -ks ay vx, r = vx tan(steer - ku ay) / L
+// with ay = r vx (linear tyres in steady cornering). ks = ku = 0 (the default) is the kinematic
+// constraint vy = 0, r = vx tan(steer) / L, which the scripted-drive accuracy benchmark's truth
+// obeys. The pybullet vehicle's tyres (vehicle.yaml) give ks = 1 / (B_r C mu g) = 0.004 and
+// ku = K = 0.0007 (0.41 deg/g): with them the skidpad's 0.7 deg heading bias (vy ~0.075 m/s at
+// 0.34 g taken as 0) goes, but the kinematic benchmark's heading error rises to 0.54 deg.
+// The model error grows with the lateral acceleration; so does the sigma.
 struct SteeringConfig {
   double lateral_velocity_sigma_mps = 0.1;
   double yaw_rate_sigma_rad_s = 0.03;
-  double slip_sigma_per_mps2 = 0.02;  // sigma per m/s^2 of |lateral acceleration|
-  double max_abs_angle_deg = 35.0;    // a larger reading is invalid
+  double slip_sigma_per_mps2 = 0.02;     // sigma per m/s^2 of |lateral acceleration|
+  double rear_slip_rad_per_mps2 = 0.0;   // ks: the rear axle's slip angle per m/s^2 of ay
+  double understeer_rad_per_mps2 = 0.0;  // ku: the understeer gradient (rad per m/s^2)
+  double max_abs_angle_deg = 35.0;       // a larger reading is invalid
   double gate_chi2 = 13.82;
 };
 

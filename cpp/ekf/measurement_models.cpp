@@ -57,13 +57,22 @@ Linearized<2> rear_wheels(const StateVector& x, const Eigen::Vector2d& z, double
 }
 
 Linearized<2> steering_constraint(const StateVector& x, double steer_rad, double wheelbase_m,
-                                  double vy_sigma_mps, double yaw_rate_sigma_rad_s) {
-  const double k = std::tan(steer_rad) / wheelbase_m;
+                                  double vy_sigma_mps, double yaw_rate_sigma_rad_s,
+                                  double rear_slip_rad_per_mps2, double understeer_rad_per_mps2) {
+  const double vx = x(kVx);
+  const double r = x(kR);
+  const double ay = r * vx;
+  const double ks = rear_slip_rad_per_mps2;
+  const double ku = understeer_rad_per_mps2;
+  const double t = std::tan(steer_rad - ku * ay);
+  const double dt_day = -(1.0 + t * t) * ku;  // d tan(steer - ku ay) / d ay
   Linearized<2> m;
-  m.innovation << -x(kVy), -(x(kR) - x(kVx) * k);
+  m.innovation << -(x(kVy) + ks * ay * vx), -(r - vx * t / wheelbase_m);
   m.H(0, kVy) = 1.0;
-  m.H(1, kR) = 1.0;
-  m.H(1, kVx) = -k;
+  m.H(0, kVx) = 2.0 * ks * r * vx;
+  m.H(0, kR) = ks * vx * vx;
+  m.H(1, kR) = 1.0 - vx * dt_day * vx / wheelbase_m;
+  m.H(1, kVx) = -(t + vx * dt_day * r) / wheelbase_m;
   m.R(0, 0) = vy_sigma_mps * vy_sigma_mps;
   m.R(1, 1) = yaw_rate_sigma_rad_s * yaw_rate_sigma_rad_s;
   return m;

@@ -27,9 +27,14 @@ Linearized<2> gnss_velocity(const StateVector& x, double course_rad, double spee
 Linearized<2> rear_wheels(const StateVector& x, const Eigen::Vector2d& z, double sigma_mps,
                           double track_m);
 
-// The single-track kinematic constraint at the rear axle: 0 = vy, 0 = r - vx tan(steer) / L.
+// The single-track constraint at the rear axle, with linear tyres in steady cornering: with the
+// lateral acceleration ay = r vx, the rear axle slides out at the slip angle ks ay and the front
+// understeers by the gradient ku ay:  0 = vy + ks ay vx,  0 = r - vx tan(steer - ku ay) / L.
+// ks = ku = 0 is the kinematic constraint vy = 0, r = vx tan(steer) / L.
 Linearized<2> steering_constraint(const StateVector& x, double steer_rad, double wheelbase_m,
-                                  double vy_sigma_mps, double yaw_rate_sigma_rad_s);
+                                  double vy_sigma_mps, double yaw_rate_sigma_rad_s,
+                                  double rear_slip_rad_per_mps2 = 0.0,
+                                  double understeer_rad_per_mps2 = 0.0);
 
 // Standstill: vx = vy = r = 0.
 Linearized<3> zero_velocity(const StateVector& x, double velocity_sigma_mps,

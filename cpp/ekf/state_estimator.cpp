@@ -322,7 +322,8 @@ Outcome StateEstimator::apply_wheels(const Event& e, Estimate* s) {
   const double slip = sc.slip_sigma_per_mps2 * std::abs(ay);
   const bool steer_ok = update(
       steering_constraint(s->x, e.data[4], config_.vehicle.wheelbase_m,
-                          sc.lateral_velocity_sigma_mps + slip, sc.yaw_rate_sigma_rad_s + slip),
+                          sc.lateral_velocity_sigma_mps + slip, sc.yaw_rate_sigma_rad_s + slip,
+                          sc.rear_slip_rad_per_mps2, sc.understeer_rad_per_mps2),
       sc.gate_chi2, kSteering, s);
   return (wheels_ok || steer_ok) ? Outcome::kApplied : Outcome::kRejectedGate;
 }

@@ -20,14 +20,17 @@ void predict_state(const StateVector& x, const ImuInput& u, double dt, const Imu
   const double s = std::sin(heading);
   const double vx = x(kVx);
   const double vy = x(kVy);
+  // The lever arm's tangential term (yaw acceleration x lever): integrated over the step it is
+  // the change of yaw rate, from the state's rate (the last sample's) to this sample's.
+  const double dw = w - x(kR);
 
   StateVector& n = *x_out;
   n = x;
   n(kX) = x(kX) + (vx * c - vy * s) * dt;
   n(kY) = x(kY) + (vx * s + vy * c) * dt;
   n(kYaw) = wrap_angle(x(kYaw) + w * dt);
-  n(kVx) = vx + (ax + w * vy) * dt;
-  n(kVy) = vy + (ay - w * vx) * dt;
+  n(kVx) = vx + (ax + w * vy) * dt + dw * lever.y_m;
+  n(kVy) = vy + (ay - w * vx) * dt - dw * lever.x_m;
   n(kR) = w;
 
   StateMatrix& J = *F;
@@ -44,10 +47,12 @@ void predict_state(const StateVector& x, const ImuInput& u, double dt, const Imu
   J(kY, kBg) = dy_dh * (-0.5 * dt);
   J(kYaw, kBg) = -dt;
   J(kVx, kVy) = w * dt;
-  J(kVx, kBg) = (-2.0 * w * lever.x_m - vy) * dt;
+  J(kVx, kR) = -lever.y_m;
+  J(kVx, kBg) = (-2.0 * w * lever.x_m - vy) * dt - lever.y_m;
   J(kVx, kBax) = -dt;
   J(kVy, kVx) = -w * dt;
-  J(kVy, kBg) = (-2.0 * w * lever.y_m + vx) * dt;
+  J(kVy, kR) = lever.x_m;
+  J(kVy, kBg) = (-2.0 * w * lever.y_m + vx) * dt + lever.x_m;
   J(kVy, kBay) = -dt;
   J(kR, kR) = 0.0;
   J(kR, kBg) = -1.0;

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -76,6 +77,9 @@ TEST(EkfModel, MeasurementJacobiansMatchFiniteDifferences) {
   });
   expect_jacobian<2>(
       x, [&](const StateVector& s) { return steering_constraint(s, 0.08, 1.53, 0.1, 0.03); });
+  expect_jacobian<2>(x, [&](const StateVector& s) {
+    return steering_constraint(s, 0.08, 1.53, 0.1, 0.03, 0.004, 0.0007);
+  });
   expect_jacobian<3>(x, [&](const StateVector& s) { return zero_velocity(s, 0.01, 0.002); });
 }
 
@@ -104,6 +108,7 @@ TEST(EkfModel, CircleWithLeverArmStaysOnTheCircle) {
   const ImuInput u{-w * w * lever.x_m, v * w, w};
   StateVector x = StateVector::Zero();
   x(kVx) = v;
+  x(kR) = w;  // already turning: no yaw acceleration
   StateVector n;
   StateMatrix F;
   const double dt = 0.01;
@@ -115,6 +120,30 @@ TEST(EkfModel, CircleWithLeverArmStaysOnTheCircle) {
   EXPECT_NEAR(x(kVx), v, 1e-6);
   EXPECT_NEAR(x(kVy), 0.0, 1e-2);
   EXPECT_NEAR(std::hypot(x(kX), x(kY) - radius), radius, 0.05);
+}
+
+TEST(EkfModel, YawAccelerationLeavesTheBaseLateralVelocityAlone) {
+  // Straight at v, then the yaw rate ramps to w in 0.2 s: the IMU ahead of the axle feels the
+  // tangential acceleration lx dw/dt sideways, the rear axle does not slide (vy stays 0).
+  const double v = 5.0;
+  const double w_end = 1.0;
+  const double ramp_s = 0.2;
+  const ImuLever lever{0.6, 0.0};
+  StateVector x = StateVector::Zero();
+  x(kVx) = v;
+  StateVector n;
+  StateMatrix F;
+  const double dt = 0.01;
+  for (int i = 1; i <= 100; ++i) {
+    const double w = std::min(w_end, w_end * i * dt / ramp_s);
+    const double w_dot = i * dt <= ramp_s + 1e-9 ? w_end / ramp_s : 0.0;
+    const ImuInput u{-w * w * lever.x_m, v * w + w_dot * lever.x_m, w};
+    predict_state(x, u, dt, lever, &n, &F);
+    x = n;
+    EXPECT_NEAR(x(kVy), 0.0, 1e-2) << i;
+  }
+  EXPECT_NEAR(x(kVx), v, 1e-2);
+  EXPECT_NEAR(x(kR), w_end, 1e-12);
 }
 
 // A car standing still, level, at the origin, facing east, for `seconds` at 100 Hz.

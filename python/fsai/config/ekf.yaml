@@ -47,10 +47,15 @@ ekf:
     slip_sigma_per_mps2: 0.05
     max_rpm: 1500.0
     gate_chi2: 13.82
-  steering:  # single-track kinematic constraint at the rear axle
+  steering:  # single-track constraint at the rear axle, linear tyres: vy = -ks ay vx,
+    # r = vx tan(steer - ku ay) / L with ay = r vx (ks = ku = 0: the kinematic vy = 0)
     lateral_velocity_sigma_mps: 0.1
     yaw_rate_sigma_rad_s: 0.03
-    slip_sigma_per_mps2: 0.02
+    slip_sigma_per_mps2: 0.02  # both sigmas grow with |lateral acceleration| (model error)
+    rear_slip_rad_per_mps2: 0.0  # ks; vehicle.yaml's tyres: 1 / (B_r C mu g) = 0.004
+    understeer_rad_per_mps2: 0.0  # ku; vehicle.yaml: K = 0.41 deg/g = 0.0007
+    # (0 keeps the kinematic model the accuracy benchmark's scripted truth obeys; see
+    # cpp/ekf/ekf_config.hpp for what the tyre values change)
     max_abs_angle_deg: 35.0
     gate_chi2: 13.82
   standstill:  # zero velocity while every wheel is below max_rpm

@@ -34,20 +34,22 @@ def predict_state(
     h = x[YAW] + 0.5 * w * dt
     c, s = math.cos(h), math.sin(h)
     vx, vy = x[VX], x[VY]
+    dw = w - x[R]  # the lever arm's tangential term, integrated over the step
     n = x.copy()
     n[X] += (vx * c - vy * s) * dt
     n[Y] += (vx * s + vy * c) * dt
     n[YAW] = wrap(x[YAW] + w * dt)
-    n[VX] = vx + (ax + w * vy) * dt
-    n[VY] = vy + (ay - w * vx) * dt
+    n[VX] = vx + (ax + w * vy) * dt + dw * lever[1]
+    n[VY] = vy + (ay - w * vx) * dt - dw * lever[0]
     n[R] = w
     F = np.eye(N)
     dx_dh, dy_dh = (-vx * s - vy * c) * dt, (vx * c - vy * s) * dt
     F[X, YAW], F[X, VX], F[X, VY], F[X, BG] = dx_dh, c * dt, -s * dt, -0.5 * dt * dx_dh
     F[Y, YAW], F[Y, VX], F[Y, VY], F[Y, BG] = dy_dh, s * dt, c * dt, -0.5 * dt * dy_dh
     F[YAW, BG] = -dt
-    F[VX, VY], F[VX, BG], F[VX, BAX] = w * dt, (-2.0 * w * lever[0] - vy) * dt, -dt
-    F[VY, VX], F[VY, BG], F[VY, BAY] = -w * dt, (-2.0 * w * lever[1] + vx) * dt, -dt
+    F[VX, VY], F[VX, BG], F[VX, BAX] = w * dt, (-2.0 * w * lever[0] - vy) * dt - lever[1], -dt
+    F[VY, VX], F[VY, BG], F[VY, BAY] = -w * dt, (-2.0 * w * lever[1] + vx) * dt + lever[0], -dt
+    F[VX, R], F[VY, R] = -lever[1], lever[0]
     F[R, R], F[R, BG] = 0.0, -1.0
     return n, F
 
@@ -214,11 +216,16 @@ class ReferenceEkf:
         x = self.kf.x
         sc = self.c.steering
         slip = sc.slip_sigma_per_mps2 * abs(ay)
-        k = math.tan(steer) / self.c.vehicle.wheelbase_m
+        L = self.c.vehicle.wheelbase_m
+        ks, ku = sc.rear_slip_rad_per_mps2, sc.understeer_rad_per_mps2
+        vx, r = x[VX], x[R]
+        tn = math.tan(steer - ku * r * vx)
+        dt_day = -(1.0 + tn * tn) * ku
         H = np.zeros((2, N))
-        H[0, VY] = H[1, R] = 1.0
-        H[1, VX] = -k
-        hx = np.array([x[VY], x[R] - x[VX] * k])
+        H[0, VY], H[0, VX], H[0, R] = 1.0, 2.0 * ks * r * vx, ks * vx * vx
+        H[1, R] = 1.0 - vx * dt_day * vx / L
+        H[1, VX] = -(tn + vx * dt_day * r) / L
+        hx = np.array([x[VY] + ks * r * vx * vx, r - vx * tn / L])
         Rm = np.diag(
             [(sc.lateral_velocity_sigma_mps + slip) ** 2, (sc.yaw_rate_sigma_rad_s + slip) ** 2]
         )

@@ -7,7 +7,10 @@
 - Skidpad: through the timing line onto the right circle twice, the left circle twice, then out
   along the exit lane and stop. The circles are the rules' (centres 9.125 m either side of the
   line's centre), anchored on the timing line the stack found; the mission gives them to the
-  stack as a reference path, one loop at a time.
+  stack as a reference path, one loop at a time. The line is looked for again on the way to it
+  (from the start pose, so the same four cones): at the start the big cones may not have been
+  seen yet and the line is only a guess `staging_m` ahead, and a circle anchored on a guess
+  that is 0.6 m out puts the car 0.6 m towards the cones all the way round.
 """
 
 from __future__ import annotations
@@ -102,8 +105,12 @@ class Skidpad(Mission):
     def _radius(self) -> float:
         return float(self.config.extra.get("radius_m", 9.125))
 
+    def _line_from(self, big_xy: np.ndarray, x: float, y: float, yaw: float) -> StartLine | None:
+        ahead = float(self.config.extra.get("line_search_m", 25.0))
+        return line_from_cones(big_xy, x, y, yaw, max_ahead_m=ahead)
+
     def _find_line(self, inp: MissionInput) -> StartLine:
-        line = line_from_cones(inp.big_cones_xy, inp.x, inp.y, inp.yaw, max_ahead_m=25.0)
+        line = self._line_from(inp.big_cones_xy, inp.x, inp.y, inp.yaw)
         if line is not None:
             return line
         staging = float(self.config.extra.get("staging_m", 15.0))
@@ -132,8 +139,25 @@ class Skidpad(Mission):
             return straight(line.centre, line.normal, 40.0), False
         return skidpad_circle(line, -1.0 if loop == "right" else 1.0, r), True
 
+    def _reanchor(self, inp: MissionInput) -> None:
+        """Before the line: the line again from the big cones now seen, while it is at least
+        `reanchor_until_m` ahead (so the path does not move under the car at the line)."""
+        assert self.counter is not None and self.start_pose is not None
+        line = self.counter.line
+        until = float(self.config.extra.get("reanchor_until_m", 3.0))
+        if self._entered or line.to_line_frame(np.array([inp.x, inp.y]))[0] > -until:
+            return
+        found = self._line_from(inp.big_cones_xy, *self.start_pose)
+        if found is None or found.to_line_frame(np.array([inp.x, inp.y]))[0] > -until:
+            return
+        moved = float(np.linalg.norm(found.centre - line.centre))
+        turned = float(np.linalg.norm(found.normal - line.normal))
+        if max(moved, turned) > float(self.config.extra.get("reanchor_min_m", 0.02)):
+            self.counter.line = found
+
     def drive(self, inp: MissionInput) -> MissionDecision:
         assert self.counter is not None
+        self._reanchor(inp)
         self.counter.update(inp.x, inp.y)
         self._entered = self._entered or self.counter.started
         if self.laps_done() >= len(self.LOOPS):
