@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +35,11 @@ def test_sixteen_builtin_tracks_with_their_licence() -> None:
 
 @pytest.mark.parametrize("name", builtin_tracks())
 def test_builtin_track_loads_with_the_index_numbers(name: str) -> None:
-    track = load_track(name)
-    assert len(track.cones) == _index_counts()[name]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        track = load_track(name)
+    dropped = [w for w in caught if "dropped" in str(w.message)]
+    assert len(track.cones) + len(dropped) == _index_counts()[name]  # duplicates said, not kept
     assert track.name == name
     expected = (
         "acceleration"
@@ -116,3 +120,14 @@ def test_format_errors_name_file_line_and_problem(
     assert problem in err.value.problem
     assert str(err.value).startswith(f"{path}:{line}: ")
     assert isinstance(err.value, ValueError)
+
+
+def test_a_duplicated_cone_is_dropped_with_a_warning() -> None:
+    text = "tag,x,y\nblue,1.0,2.0\nyellow,1.0,2.0\nblue,1.0,2.004\nblue,5.0,2.0\n"
+    with pytest.warns(UserWarning, match=r"dup\.csv:4: a second blue cone .*line 2"):
+        track = parse_track(text, "dup", source="dup.csv")
+    assert [(c.x, c.y, c.colour) for c in track.cones] == [
+        (1.0, 2.0, "blue"),
+        (1.0, 2.0, "yellow"),
+        (5.0, 2.0, "blue"),
+    ]

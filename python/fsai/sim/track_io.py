@@ -20,10 +20,13 @@ from __future__ import annotations
 import csv
 import io
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 from fsai.sim.track import COLOURS, EVENTS, Pose, Track, TrackCone
+
+DUPLICATE_CONE_M = 0.01  # a cone of the same colour this close to an earlier one is a duplicate
 
 TRACKS_DIR = Path(__file__).with_name("tracks")
 HEADER = ("tag", "x", "y", "direction", "x_variance", "y_variance", "xy_covariance")
@@ -101,6 +104,7 @@ def parse_track(text: str, name: str, source: str = "<string>", event: str | Non
             source, first_line, f"expected the header 'tag,x,y,...', got {','.join(header)!r}"
         )
     cones: list[TrackCone] = []
+    cone_lines: list[int] = []
     start: Pose | None = None
     start_line = 0
     for line, row in rows[1:]:
@@ -126,7 +130,18 @@ def parse_track(text: str, name: str, source: str = "<string>", event: str | Non
                 source, line, f"missing column: a cone needs tag,x,y, got {row!r}"
             )
         x, y = (_number(row[k], HEADER[k], source, line) for k in (1, 2))
+        twin = next((k for k, c in enumerate(cones) if c.colour == tag
+                     and math.hypot(c.x - x, c.y - y) < DUPLICATE_CONE_M), None)  # fmt: skip
+        if twin is not None:
+            # Two bodies in one place would burst apart in the simulator and count as hit.
+            warnings.warn(
+                f"{source}:{line}: a second {tag} cone at ({x}, {y}) "
+                f"(line {cone_lines[twin]}): dropped",
+                stacklevel=2,
+            )
+            continue
         cones.append(TrackCone(x, y, tag))
+        cone_lines.append(line)
     if not cones:
         raise TrackFormatError(source, rows[-1][0], "no cones")
     return Track(
