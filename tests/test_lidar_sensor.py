@@ -14,7 +14,7 @@ from fsai.sim.track import Pose, Track, TrackCone
 from fsai.sim.track_io import load_track
 from fsai.sim.world import World
 
-EXACT = LidarSensorConfig(range_noise_std_m=0.0, dropout_prob=0.0)
+EXACT = LidarSensorConfig(model=syn.LidarModel(range_noise_std_m=0.0, dropout_prob=0.0))
 
 
 def _fsg_track() -> Track:
@@ -103,7 +103,7 @@ def test_fast_scan_equals_full_raytest_scan(fsg_world: World, pose: Pose) -> Non
 def test_noise_dropout_and_stripe_intensity(fsg_world: World) -> None:
     pose = Pose(0.0, 0.0, 0.0)
     fsg_world.set_car_pose(0.0, 0.0, 0.0)
-    cfg = LidarSensorConfig(range_noise_std_m=0.02, dropout_prob=0.1)
+    cfg = LidarSensorConfig(model=syn.LidarModel(range_noise_std_m=0.02, dropout_prob=0.1))
     sensor = LidarSensor(fsg_world, config=cfg, seed=3)
     true_r, _ = sensor.true_ranges(pose)
     cloud, labels = sensor.scan(pose)

@@ -82,7 +82,7 @@ def test_packaged_yaml_equals_the_dataclass_defaults() -> None:
 def test_config_overrides_and_rejects_unknown_keys() -> None:
     cfg = sensors_from_mapping({"lidar": {"mount": {"xyz_m": [1.0, 0.0, 0.5]}}})
     assert cfg.lidar.mount.xyz_m == (1.0, 0.0, 0.5)
-    assert cfg.lidar.channels == 16
+    assert cfg.lidar.model.channels == 16
     assert (
         dataclasses.replace(cfg.lidar, mount=SensorsConfig().lidar.mount) == SensorsConfig().lidar
     )

@@ -49,14 +49,15 @@ lidar:  # Robosense Helios 16P
     xyz_m: [1.2, 0.0, 0.8]
     rpy_deg: [0.0, 0.0, 0.0]
   rate_hz: 10.0
-  channels: 16
-  elevation_min_deg: -15.0
-  elevation_max_deg: 15.0
-  azimuth_step_deg: 0.2  # 1800 columns at 10 Hz: 28,800 rays a scan
-  min_range_m: 0.2
-  max_range_m: 150.0
-  range_noise_std_m: 0.02  # Helios 16P datasheet: +-2 cm typical
-  dropout_prob: 0.005  # per ray, a return lost (dark or specular surfaces, rain)
+  model:  # the ring model shared with the analytic ray caster (synthetic_lidar.LidarModel)
+    channels: 16
+    elevation_min_deg: -15.0
+    elevation_max_deg: 15.0
+    azimuth_step_deg: 0.2  # 1800 columns at 10 Hz: 28,800 rays a scan
+    min_range_m: 0.2
+    max_range_m: 150.0
+    range_noise_std_m: 0.02  # Helios 16P datasheet: +-2 cm typical
+    dropout_prob: 0.005  # per ray, a return lost (dark or specular surfaces, rain)
   bound_margin_m: 0.05  # fast scan: padding of each body's bounding sphere
   ray_batch_max: 16000  # pybullet's rayTestBatch limit per call
   ray_threads: 0  # rayTestBatch threads: 0 lets Bullet use every core

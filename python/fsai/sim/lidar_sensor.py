@@ -79,7 +79,7 @@ class LidarSensor:
     ----------
     world : the pybullet world to scan.
     mount : 4x4 base_T_lidar; ``config.mount`` when None.
-    model : ring geometry, range limits, noise and dropout; ``config.model()`` when None.
+    model : ring geometry, range limits, noise and dropout; ``config.model`` when None.
     config : the LiDAR section of sensors.yaml (defaults when None).
     seed : seed of the noise and dropout draws.
     """
@@ -94,7 +94,7 @@ class LidarSensor:
     ) -> None:
         self.world = world
         self.config = config or LidarSensorConfig()
-        self.model = model or self.config.model()
+        self.model = model or self.config.model
         self.mount = np.asarray(self.config.mount.matrix() if mount is None else mount, float)
         self.rng = np.random.default_rng(seed)
         m = self.model

@@ -121,31 +121,12 @@ class LidarSensorConfig:
 
     mount: Mount = field(default_factory=lambda: Mount((1.2, 0.0, 0.8)))
     rate_hz: float = 10.0
-    channels: int = 16
-    elevation_min_deg: float = -15.0
-    elevation_max_deg: float = 15.0
-    azimuth_step_deg: float = 0.2
-    min_range_m: float = 0.2
-    max_range_m: float = 150.0
-    range_noise_std_m: float = 0.02
-    dropout_prob: float = 0.005
+    # Rings, range limits, noise and dropouts: the same model the analytic ray caster uses.
+    model: LidarModel = field(default_factory=lambda: LidarModel(dropout_prob=0.005))
     bound_margin_m: float = 0.05
     ray_batch_max: int = 16000
     ray_threads: int = 0
     intensity: IntensityConfig = field(default_factory=IntensityConfig)
-
-    def model(self) -> LidarModel:
-        """The ring geometry as the synthetic LiDAR's LidarModel."""
-        return LidarModel(
-            channels=self.channels,
-            elevation_min_deg=self.elevation_min_deg,
-            elevation_max_deg=self.elevation_max_deg,
-            azimuth_step_deg=self.azimuth_step_deg,
-            max_range_m=self.max_range_m,
-            min_range_m=self.min_range_m,
-            range_noise_std_m=self.range_noise_std_m,
-            dropout_prob=self.dropout_prob,
-        )
 
 
 @dataclass(frozen=True)
