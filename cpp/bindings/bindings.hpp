@@ -2,6 +2,9 @@
 
 #include <pybind11/pybind11.h>
 
+// A read-write field of a bound config struct, named as in C++: `.def_readwrite("x", &T::x)`.
+#define FSAI_FIELD(cls, name) .def_readwrite(#name, &cls::name)
+
 namespace fsai::bindings {
 
 // One function per area, each filling its submodule of fsai._core.

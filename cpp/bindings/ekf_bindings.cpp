@@ -284,7 +284,6 @@ namespace {
 
 void define_configs(py::module_& m) {
   using namespace ekf;  // NOLINT: a .cpp file, for the long list below
-#define FSAI_FIELD(cls, name) .def_readwrite(#name, &cls::name)
   py::class_<ImuConfig>(m, "ImuConfig")
       .def(py::init<>()) FSAI_FIELD(ImuConfig, accel_noise_mps2_rthz)
           FSAI_FIELD(ImuConfig, gyro_noise_rad_s_rthz) FSAI_FIELD(ImuConfig, yaw_rate_sigma_rad_s)
@@ -338,7 +337,6 @@ void define_configs(py::module_& m) {
               FSAI_FIELD(EkfConfig, steering) FSAI_FIELD(EkfConfig, standstill)
                   FSAI_FIELD(EkfConfig, initial) FSAI_FIELD(EkfConfig, history_s)
                       FSAI_FIELD(EkfConfig, max_future_s);
-#undef FSAI_FIELD
 }
 
 }  // namespace

@@ -308,7 +308,6 @@ void define_configs(py::module_& m) {
       .value("LARGE", ConeSize::kLarge)
       .value("UNKNOWN", ConeSize::kUnknown);
 
-#define FSAI_FIELD(cls, name) .def_readwrite(#name, &cls::name)
   py::class_<ConeGeometry>(m, "ConeGeometry")
       .def(py::init<>())
       .def("radius_at", &ConeGeometry::radius_at, py::arg("height_above_ground_m"))
@@ -379,7 +378,6 @@ void define_configs(py::module_& m) {
                       FSAI_FIELD(LidarDetectorConfig, confidence)
                           FSAI_FIELD(LidarDetectorConfig, small_cone)
                               FSAI_FIELD(LidarDetectorConfig, large_cone);
-#undef FSAI_FIELD
 }
 
 }  // namespace

@@ -61,14 +61,19 @@ class LongitudinalCommand:
         return self.status == ControlStatus.OK
 
 
+def _section(settings: object, name: str) -> object:
+    """The config of one controller: a section of the settings (the packaged ones when None),
+    or the bound config struct itself."""
+    if settings is None:
+        settings = load_control_settings()
+    return getattr(settings, name) if isinstance(settings, ControlSettings) else settings
+
+
 class PurePursuit:
     """Pure pursuit with the car's steering limits; remembers its last command."""
 
     def __init__(self, settings: ControlSettings | _core.PurePursuitConfig | None = None) -> None:
-        if settings is None:
-            settings = load_control_settings()
-        config = settings.pure_pursuit if isinstance(settings, ControlSettings) else settings
-        self._core = _core.PurePursuit(config)
+        self._core = _core.PurePursuit(_section(settings, "pure_pursuit"))
 
     @property
     def config(self) -> _core.PurePursuitConfig:
@@ -96,10 +101,7 @@ class SpeedController:
     def __init__(
         self, settings: ControlSettings | _core.SpeedControllerConfig | None = None
     ) -> None:
-        if settings is None:
-            settings = load_control_settings()
-        config = settings.speed if isinstance(settings, ControlSettings) else settings
-        self._core = _core.SpeedController(config)
+        self._core = _core.SpeedController(_section(settings, "speed"))
 
     @property
     def config(self) -> _core.SpeedControllerConfig:
