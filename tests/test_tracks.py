@@ -122,12 +122,18 @@ def test_format_errors_name_file_line_and_problem(
     assert isinstance(err.value, ValueError)
 
 
-def test_a_duplicated_cone_is_dropped_with_a_warning() -> None:
-    text = "tag,x,y\nblue,1.0,2.0\nyellow,1.0,2.0\nblue,1.0,2.004\nblue,5.0,2.0\n"
-    with pytest.warns(UserWarning, match=r"dup\.csv:4: a second blue cone .*line 2"):
+def test_an_overlapping_cone_is_dropped_with_a_warning() -> None:
+    # closer than 0.2 m (less than a cone's base) to an earlier cone of any colour: dropped
+    text = "tag,x,y\nblue,1.0,2.0\nyellow,1.0,2.0\nblue,1.0,2.15\nblue,1.0,2.3\nblue,5.0,2.0\n"
+    with pytest.warns(UserWarning) as caught:
         track = parse_track(text, "dup", source="dup.csv")
+    messages = [str(w.message) for w in caught]
+    assert any(re.search(r"dup\.csv:3: a yellow cone .* overlaps the blue cone of line 2", m)
+               for m in messages)  # fmt: skip
+    assert any(re.search(r"dup\.csv:4: a blue cone .* overlaps the blue cone of line 2", m)
+               for m in messages)  # fmt: skip
     assert [(c.x, c.y, c.colour) for c in track.cones] == [
         (1.0, 2.0, "blue"),
-        (1.0, 2.0, "yellow"),
+        (1.0, 2.3, "blue"),
         (5.0, 2.0, "blue"),
     ]

@@ -32,6 +32,11 @@ class PathConfig:
     max_track_width_m: float = 9.5  # and one wider
     # Cones along one boundary: a gap between consecutive ones beyond this is penalised.
     max_cone_gap_m: float = 6.5
+    # A new cone this near where the other boundary's next cone is predicted (its last two
+    # cones extended by one spacing) counts as a side conflict: tolerance = m + fraction of
+    # that spacing.
+    chain_predict_tol_m: float = 0.5
+    chain_predict_tol_fraction: float = 0.3
     # Start of the search: crossings whose midpoint is this near the car and ahead of it.
     start_radius_m: float = 7.0
     start_behind_m: float = 0.5  # a start midpoint may lie this far behind the car

@@ -50,8 +50,9 @@ class SearchResult:
 
 
 # A search state: [cost, triangle, entry edge k, x, y, heading, length, left mask, right mask,
-# visited-edge mask, first edge id, path node, last left cone, last right cone]; a path node
-# is ((x, y, left, right), parent).
+# visited-edge mask, first edge id, path node, last left cone, last right cone, the left cone
+# before it, the right cone before it (-1: none yet)]; a path node is ((x, y, left, right),
+# parent).
 _State = list
 
 
@@ -99,7 +100,7 @@ def _start_states(cr: Crossings, config: PathConfig) -> list[_State]:
         eid = int(cr.edge_id[j])
         states.append(
             [cost, t, k, x, y, heading, 0.0, 1 << left, 1 << right, 1 << eid, eid,
-             ((x, y, left, right), None), left, right]
+             ((x, y, left, right), None), left, right, -1, -1]
         )  # fmt: skip
     return states
 
@@ -146,6 +147,7 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
     w_col, w_side = config.colour_weight, config.side_conflict_weight
     w_len = config.length_reward_per_m
     min_step = config.min_step_for_curvature_m
+    chain_tol, chain_tol_frac = config.chain_predict_tol_m, config.chain_predict_tol_fraction
     min_w, max_w, max_turn = config.min_track_width_m, config.max_track_width_m, config.max_turn_rad
     max_kappa = config.max_curvature_1pm
     depth_limit = config.max_search_depth_closed if closed else config.max_search_depth
@@ -156,7 +158,15 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
     for _ in range(depth_limit):
         children: dict[tuple[int, int], _State] = {}
         for st in beam:
-            cost, t, k_in, x0, y0, h0, length, lmask, rmask, vmask, first, node, l0, r0 = st
+            cost, t, k_in, x0, y0, h0, length, lmask, rmask, vmask, first, node, l0, r0 = st[:14]
+            l1, r1 = st[14], st[15]
+            # Where each boundary's next cone would be if it went on as its last two cones do.
+            lpx = 2.0 * px[l0] - px[l1] if l1 >= 0 else math.nan
+            lpy = 2.0 * py[l0] - py[l1] if l1 >= 0 else math.nan
+            rpx = 2.0 * px[r0] - px[r1] if r1 >= 0 else math.nan
+            rpy = 2.0 * py[r0] - py[r1] if r1 >= 0 else math.nan
+            ltol = chain_tol + chain_tol_frac * math.hypot(px[l0] - px[l1], py[l0] - py[l1])
+            rtol = chain_tol + chain_tol_frac * math.hypot(px[r0] - px[r1], py[r0] - py[r1])
             grew = False
             if length < max_len and t >= 0:
                 for k in (0, 1, 2):
@@ -190,6 +200,12 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
                         if width < band_lo
                         else ((width - band_hi) / band_lo if width > band_hi else 0.0)
                     )
+                    # A new cone where the other boundary's next cone should be: the path is
+                    # crossing that boundary (into another stretch where the track folds back).
+                    if lc != l0 and math.hypot(px[lc] - rpx, py[lc] - rpy) < rtol:
+                        conflicts += 1
+                    if rc != r0 and math.hypot(px[rc] - lpx, py[rc] - lpy) < ltol:
+                        conflicts += 1
                     gap = 0.0
                     if lc != l0:
                         g = math.hypot(px[lc] - px[l0], py[lc] - py[l0]) - max_gap
@@ -208,7 +224,8 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
                     )
                     child = [c, next_tri[j], next_k[j], mx, my, heading, length + step,
                              lmask | (1 << lc), rmask | (1 << rc), vmask | (1 << eid), first,
-                             ((mx, my, lc, rc), node), lc, rc]  # fmt: skip
+                             ((mx, my, lc, rc), node), lc, rc,
+                             l0 if lc != l0 else l1, r0 if rc != r0 else r1]  # fmt: skip
                     grew = True
                     if closes:
                         if length + step >= config.min_loop_length_m:

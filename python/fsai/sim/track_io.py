@@ -26,7 +26,10 @@ from pathlib import Path
 
 from fsai.sim.track import COLOURS, EVENTS, Pose, Track, TrackCone
 
-DUPLICATE_CONE_M = 0.01  # a cone of the same colour this close to an earlier one is a duplicate
+# A cone whose centre is this close to an earlier one's (of any colour) overlaps it: less than a
+# small cone's 228 mm base apart, two real cones cannot stand there, and in the simulator the two
+# bodies would burst apart and count as hit. The later one is dropped with a warning.
+DUPLICATE_CONE_M = 0.2
 
 TRACKS_DIR = Path(__file__).with_name("tracks")
 HEADER = ("tag", "x", "y", "direction", "x_variance", "y_variance", "xy_covariance")
@@ -130,13 +133,13 @@ def parse_track(text: str, name: str, source: str = "<string>", event: str | Non
                 source, line, f"missing column: a cone needs tag,x,y, got {row!r}"
             )
         x, y = (_number(row[k], HEADER[k], source, line) for k in (1, 2))
-        twin = next((k for k, c in enumerate(cones) if c.colour == tag
-                     and math.hypot(c.x - x, c.y - y) < DUPLICATE_CONE_M), None)  # fmt: skip
+        twin = next((k for k, c in enumerate(cones)
+                     if math.hypot(c.x - x, c.y - y) < DUPLICATE_CONE_M), None)  # fmt: skip
         if twin is not None:
             # Two bodies in one place would burst apart in the simulator and count as hit.
             warnings.warn(
-                f"{source}:{line}: a second {tag} cone at ({x}, {y}) "
-                f"(line {cone_lines[twin]}): dropped",
+                f"{source}:{line}: a {tag} cone at ({x}, {y}) overlaps the "
+                f"{cones[twin].colour} cone of line {cone_lines[twin]}: dropped",
                 stacklevel=2,
             )
             continue
