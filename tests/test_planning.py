@@ -7,12 +7,14 @@ poses along the true centreline (built from the blue and yellow boundaries), in 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from fsai.pipeline import PipelineConfig
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
 from fsai.planning.widths import distance_to_polyline
 from fsai.sim.track import CLASS_OF_COLOUR, Track, boundaries
@@ -186,6 +188,62 @@ def test_hairpin_turns_round_on_the_centre() -> None:
     radius = np.hypot(*(path.xy[turn] - centre).T)
     np.testing.assert_allclose(radius, 4.0, atol=0.5)
     assert np.all(path.curvature[turn] > 0.1)  # a left turn
+
+
+# A LiDAR-only view where fssim_fsi folds back (cones 1 yellow and 2 blue are the side memory's
+# labels, 4 unknown): the stretch ahead goes on east; the one 8 m below is the track coming back.
+# Recorded from an autocross run, in odom.
+_FOLD_POSE = (27.853, -2.732, -0.675)
+_FOLD_CONES = np.array(
+    [
+        (36.481, -7.688),
+        (26.155, -3.762),
+        (27.415, -0.417),
+        (28.52, -5.768),
+        (29.431, -1.865),
+        (31.955, -3.151),
+        (31.049, -7.152),
+        (34.516, -3.47),
+        (33.512, -7.544),
+        (37.423, -3.661),
+        (40.337, -3.441),
+        (26.933, -15.578),
+        (29.286, -15.164),
+        (39.427, -7.391),
+        (32.026, -14.676),
+        (32.69, -14.962),
+        (24.883, -16.49),
+        (35.232, -14.526),
+    ]
+)
+_FOLD_CLASSES = np.array([4, 1, 2, 1, 2, 2, 1, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4])
+
+
+@pytest.mark.parametrize("chain_check", [True, False])
+def test_a_fold_back_is_not_cut_across(chain_check: bool) -> None:
+    config = PipelineConfig().path
+    if not chain_check:  # without the boundary-continuation check the path cuts across
+        config = dataclasses.replace(config, chain_predict_tol_m=-1e3, chain_predict_tol_fraction=0)
+    path = plan_path(_FOLD_CONES, _FOLD_CLASSES, _FOLD_POSE, config)
+    assert path is not None
+    lowest = path.xy[path.s <= 15.0, 1].min()
+    if chain_check:
+        assert lowest > -7.0  # north of the stretch's right boundary (y = -7.2 .. -7.7)
+    else:
+        assert lowest < -10.0
+
+
+def test_a_path_never_loops_round_cones() -> None:
+    # unknown cones on a ring: a path round it would turn 2 pi within the look ahead
+    angles = np.linspace(0.0, 2.0 * math.pi, 13)[:-1]
+    inner = np.column_stack([6.0 * np.cos(angles), 6.0 * np.sin(angles) + 8.0])
+    outer = np.column_stack([10.0 * np.cos(angles), 10.0 * np.sin(angles) + 8.0])
+    cones = np.vstack([inner, outer])
+    classes = np.full(len(cones), 4)
+    path = plan_path(cones, classes, (0.0, 0.0, 0.0))
+    assert path is not None
+    heading = np.unwrap(path.heading)
+    assert heading.max() - heading.min() <= PathConfig().max_heading_range_rad + 0.3
 
 
 def test_one_side_only_is_followed_at_half_the_nominal_width() -> None:

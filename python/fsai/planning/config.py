@@ -48,6 +48,9 @@ class PathConfig:
     min_loop_length_m: float = 15.0  # full-map mode: a loop shorter than this does not close
     max_turn_rad: float = 1.2  # heading change of one step; more ends the branch
     max_curvature_1pm: float = 0.7  # turn / step above this (and over 0.3 rad) ends it too
+    # Local mode: the path's heading (from the car's, unwrapped) may span at most this much; a
+    # hairpin turns pi, a path that turns further within a look ahead is looping round cones.
+    max_heading_range_rad: float = 3.7
     # Score weights (cost units; see the class docstring).
     curvature_weight: float = 3.0
     start_heading_weight: float = 0.3  # the curvature weight of the first step, from the car

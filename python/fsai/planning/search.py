@@ -51,8 +51,8 @@ class SearchResult:
 
 # A search state: [cost, triangle, entry edge k, x, y, heading, length, left mask, right mask,
 # visited-edge mask, first edge id, path node, last left cone, last right cone, the left cone
-# before it, the right cone before it (-1: none yet)]; a path node is ((x, y, left, right),
-# parent).
+# before it, the right cone before it (-1: none yet), the heading unwrapped from the start, its
+# least and greatest values so far]; a path node is ((x, y, left, right), parent).
 _State = list
 
 
@@ -100,7 +100,8 @@ def _start_states(cr: Crossings, config: PathConfig) -> list[_State]:
         eid = int(cr.edge_id[j])
         states.append(
             [cost, t, k, x, y, heading, 0.0, 1 << left, 1 << right, 1 << eid, eid,
-             ((x, y, left, right), None), left, right, -1, -1]
+             ((x, y, left, right), None), left, right, -1, -1, heading, min(heading, 0.0),
+             max(heading, 0.0)]
         )  # fmt: skip
     return states
 
@@ -150,6 +151,7 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
     chain_tol, chain_tol_frac = config.chain_predict_tol_m, config.chain_predict_tol_fraction
     min_w, max_w, max_turn = config.min_track_width_m, config.max_track_width_m, config.max_turn_rad
     max_kappa = config.max_curvature_1pm
+    max_heading_range = math.inf if closed else config.max_heading_range_rad
     depth_limit = config.max_search_depth_closed if closed else config.max_search_depth
     max_len = math.inf if closed else config.max_path_length_m
 
@@ -159,7 +161,7 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
         children: dict[tuple[int, int], _State] = {}
         for st in beam:
             cost, t, k_in, x0, y0, h0, length, lmask, rmask, vmask, first, node, l0, r0 = st[:14]
-            l1, r1 = st[14], st[15]
+            l1, r1, h_unwrapped, h_least, h_most = st[14:19]
             # Where each boundary's next cone would be if it went on as its last two cones do.
             lpx = 2.0 * px[l0] - px[l1] if l1 >= 0 else math.nan
             lpy = 2.0 * py[l0] - py[l1] if l1 >= 0 else math.nan
@@ -185,7 +187,13 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
                     if step < 1e-6:
                         continue
                     heading = math.atan2(dy, dx)
-                    turn = abs((heading - h0 + math.pi) % _TWO_PI - math.pi)
+                    signed_turn = (heading - h0 + math.pi) % _TWO_PI - math.pi
+                    turn = abs(signed_turn)
+                    hu = h_unwrapped + signed_turn
+                    lo = hu if hu < h_least else h_least
+                    hi = hu if hu > h_most else h_most
+                    if hi - lo > max_heading_range:
+                        continue  # a loop: more than any hairpin turns within a look ahead
                     arc = step if step > min_step else min_step  # short steps' headings are noisy
                     if turn > max_turn or (turn > 0.3 and turn > max_kappa * arc):
                         continue
@@ -225,7 +233,8 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
                     child = [c, next_tri[j], next_k[j], mx, my, heading, length + step,
                              lmask | (1 << lc), rmask | (1 << rc), vmask | (1 << eid), first,
                              ((mx, my, lc, rc), node), lc, rc,
-                             l0 if lc != l0 else l1, r0 if rc != r0 else r1]  # fmt: skip
+                             l0 if lc != l0 else l1, r0 if rc != r0 else r1,
+                             hu, lo, hi]  # fmt: skip
                     grew = True
                     if closes:
                         if length + step >= config.min_loop_length_m:
