@@ -67,10 +67,11 @@ class PipelineConfig:
     path_end_speed_mps: float = 3.0  # the speed profile's speed at the end of the seen path
     speed_preview_s: float = 0.2  # the target speed is the profile's this far ahead
     stuck_s: float = 5.0  # wanting to move but at rest this long: the car is stuck
-    # The planner sees no cone farther than this behind the car: a path never turns back
-    # through the cones already passed (where a track folds back on itself, those bound
-    # another stretch).
-    cone_behind_m: float = 2.0
+    # The planner gets the cones up to this far behind the car: it triangulates only those
+    # within PathConfig.triangulate_behind_m (a path never turns back through the cones already
+    # passed: where a track folds back on itself, those bound another stretch); the others
+    # extend the boundaries backwards for its check that a path does not cross one.
+    cone_behind_m: float = 6.0
     # Side memory: a cone the planned path passes near the car, on the same side scan after
     # scan, is handed to the planner as a left (blue) or right (yellow) boundary cone; a
     # candidate that crosses to another stretch of the track must then pass a remembered

@@ -37,6 +37,9 @@ class PathConfig:
     # that spacing.
     chain_predict_tol_m: float = 0.5
     chain_predict_tol_fraction: float = 0.3
+    # Local mode: cones farther than this behind the car are not triangulated (a path never
+    # turns back through them); they only give the first crossings' cones a predecessor.
+    triangulate_behind_m: float = 2.0
     # Start of the search: crossings whose midpoint is this near the car and ahead of it.
     start_radius_m: float = 7.0
     start_behind_m: float = 0.5  # a start midpoint may lie this far behind the car

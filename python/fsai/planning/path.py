@@ -137,8 +137,14 @@ def plan_path(
         return None
     knots = left = right = None
     is_loop = False
+    passed = None
+    if not closed:  # cones well behind the car only extend the boundaries backwards
+        behind = points[:, 0] < -config.triangulate_behind_m
+        points, cls, passed = points[~behind], cls[~behind], points[behind]
+        if len(points) < 2:
+            return None
     cr = triangulate(points, cls, config)
-    result = beam_search(cr, config, closed=closed) if cr is not None else None
+    result = beam_search(cr, config, closed=closed, passed=passed) if cr is not None else None
     if result is None and closed and cr is not None:
         result = beam_search(cr, config, closed=False)
     if result is not None and (result.closed or result.length_m >= config.min_path_length_m):

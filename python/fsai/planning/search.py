@@ -56,8 +56,21 @@ class SearchResult:
 _State = list
 
 
-def _start_states(cr: Crossings, config: PathConfig) -> list[_State]:
-    """Crossings into a triangle near the car (at the origin, heading +x) and ahead of it."""
+def _cone_before(points: np.ndarray, cone: int, left: bool, max_gap_m: float) -> int:
+    """The cone before ``cone`` on its boundary: of ``points`` (the cones near the car and those
+    it has passed), the nearest behind it on the same side of the car (left: y > 0) within
+    ``max_gap_m``; -1 if none."""
+    d = np.hypot(points[:, 0] - points[cone, 0], points[:, 1] - points[cone, 1])
+    side = points[:, 1] > 0.0 if left else points[:, 1] < 0.0
+    ok = side & (points[:, 0] < points[cone, 0] - 0.5) & (d <= max_gap_m)
+    return int(np.flatnonzero(ok)[np.argmin(d[ok])]) if ok.any() else -1
+
+
+def _start_states(cr: Crossings, config: PathConfig, all_points: np.ndarray) -> list[_State]:
+    """Crossings into a triangle near the car (at the origin, heading +x) and ahead of it.
+
+    ``all_points`` are the triangulated cones followed by those passed: the boundaries' cones
+    before the start crossing seed the chains' predictions."""
     mid = cr.mid
     dist = np.hypot(mid[:, 0], mid[:, 1])
     opp = cr.points[cr.opposite]
@@ -98,15 +111,19 @@ def _start_states(cr: Crossings, config: PathConfig) -> list[_State]:
             + 0.2 * config.length_reward_per_m * step  # starting at a nearer crossing is better
         )
         eid = int(cr.edge_id[j])
+        l1 = _cone_before(all_points, left, True, config.max_cone_gap_m)
+        r1 = _cone_before(all_points, right, False, config.max_cone_gap_m)
         states.append(
             [cost, t, k, x, y, heading, 0.0, 1 << left, 1 << right, 1 << eid, eid,
-             ((x, y, left, right), None), left, right, -1, -1, heading, min(heading, 0.0),
+             ((x, y, left, right), None), left, right, l1, r1, heading, min(heading, 0.0),
              max(heading, 0.0)]
         )  # fmt: skip
     return states
 
 
-def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> SearchResult | None:
+def beam_search(
+    cr: Crossings, config: PathConfig, closed: bool = False, passed: np.ndarray | None = None
+) -> SearchResult | None:
     """Find the best sequence of crossings from the car (origin, heading +x).
 
     Parameters
@@ -117,6 +134,9 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
         Search limits and score weights.
     closed
         Full-map mode: look for a sequence that returns to its first crossing.
+    passed
+        (k, 2) cones behind the car, not triangulated: they only extend the boundaries
+        backwards, so that the first crossings' cones have a predecessor on their side.
 
     Returns
     -------
@@ -124,7 +144,8 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
         None when no crossing near the car qualifies (or, in full-map mode, when no
         sequence closes).
     """
-    beam = _start_states(cr, config)
+    all_points = cr.points if passed is None else np.vstack([cr.points, passed])
+    beam = _start_states(cr, config, all_points)
     if not beam:
         return None
     beam.sort(key=lambda s: s[0])
@@ -138,8 +159,8 @@ def beam_search(cr: Crossings, config: PathConfig, closed: bool = False) -> Sear
     next_tri = cr.next_tri.tolist()
     next_k = cr.next_k.tolist()
     edge_id = cr.edge_id.tolist()
-    px = cr.points[:, 0].tolist()
-    py = cr.points[:, 1].tolist()
+    px = all_points[:, 0].tolist()
+    py = all_points[:, 1].tolist()
     is_yellow = (cr.classes == YELLOW).tolist()
     is_blue = (cr.classes == BLUE).tolist()
     band_lo, band_hi = config.width_band_min_m, config.width_band_max_m
