@@ -9,6 +9,7 @@ namespace fsai::bindings {
 
 // One function per area, each filling its submodule of fsai._core.
 void define_perception(pybind11::module_& m);
+void define_stereo(pybind11::module_& m);  // into the perception submodule
 void define_ekf(pybind11::module_& m);
 void define_control(pybind11::module_& m);
 

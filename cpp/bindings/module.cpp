@@ -4,8 +4,10 @@
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "fsai's C++ core: one submodule per area of the stack";
-  auto perception = m.def_submodule("perception", "LiDAR cone detection and tracking");
+  auto perception =
+      m.def_submodule("perception", "LiDAR cone detection and tracking, stereo depth");
   fsai::bindings::define_perception(perception);
+  fsai::bindings::define_stereo(perception);
   auto ekf = m.def_submodule("ekf", "State estimation: the planar EKF");
   fsai::bindings::define_ekf(ekf);
   auto control = m.def_submodule("control", "Control: pure pursuit and the speed PID");

@@ -1,3 +1,6 @@
+# Debian's libopencv-dev: only the modules the stereo matcher uses (no highgui, no videoio).
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d)
+
 add_library(fsai_perception STATIC
   beam_model.cpp
   clustering.cpp
@@ -7,6 +10,9 @@ add_library(fsai_perception STATIC
   grid_index.cpp
   ground.cpp
   lidar_cone_detector.cpp
-  pcl_adapters.cpp)
+  pcl_adapters.cpp
+  stereo_depth.cpp)
 fsai_set_options(fsai_perception)
-target_link_libraries(fsai_perception PUBLIC Eigen3::Eigen PRIVATE ${FSAI_PCL_TARGETS})
+target_link_libraries(fsai_perception PUBLIC Eigen3::Eigen
+                                      PRIVATE ${FSAI_PCL_TARGETS} opencv_core opencv_imgproc
+                                              opencv_calib3d)

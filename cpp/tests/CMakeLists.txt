@@ -21,3 +21,8 @@ add_executable(test_control test_control.cpp)
 fsai_set_options(test_control)
 target_link_libraries(test_control PRIVATE fsai_control GTest::gtest GTest::gtest_main)
 gtest_discover_tests(test_control TEST_PREFIX Control.)
+
+add_executable(test_stereo test_stereo.cpp)
+fsai_set_options(test_stereo)
+target_link_libraries(test_stereo PRIVATE fsai_perception GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_stereo)

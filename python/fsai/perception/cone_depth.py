@@ -1,0 +1,509 @@
+"""The depth of each camera-detected cone, as in the seed paper, and the cone in base_link.
+
+For each box (x1, y1, x2, y2 in left-image pixels, with pixel i spanning [i, i + 1) as the
+detector gives them; confidence; class) four estimates of the cone's depth, each the optical z
+of the cone's base centre in camera_left:
+
+- stereo: a robust percentile of the stereo depth map's valid pixels inside the box's central
+  region (the cone's body, not the ground beside it), moved from the surface to the cone's axis;
+- smoothed: the stereo points of the same cone over a sliding window of frames, averaged in
+  odom (so the car's motion does not lag them) and seen from the current pose;
+- position: the ray through the box's bottom edge meets the flat ground (the camera's height and
+  pitch from its mount), moved from the base plate's near edge to the cone's centre;
+- box size: the depth at which a cone of the class's known height spans the box's height (the
+  camera's pose taken into account: the box runs from the tip to the plate's near edge).
+
+final = (w_s * smoothed + w_p * position + w_b * box_size) / (w_s + w_p + w_b) over the
+estimates there are (the paper: w_s = w_p = 0.5, w_b = 0); with no smoothed stereo the fallback
+weights apply. The cone comes out in base_link with its class, confidence, position and a 2 x 2
+covariance that grows with range. Cones are followed from frame to frame by their own track ids
+when given, or else by nearest-neighbour association in odom.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fsai.config import ConfigError, apply_mapping, default_path, load_yaml
+from fsai.perception.stereo import SECTIONS, CameraModel
+
+BOX_FIELDS = ("x1", "y1", "x2", "y2", "confidence", "class_id")
+LARGE_ORANGE = 3  # the detector's class of the large cone (0 orange, 1 yellow, 2 blue, 4 unknown)
+ESTIMATES = ("stereo", "smoothed", "position", "box_size", "final")
+
+
+@dataclass
+class ConeDepthConfig:
+    """Settings of the per-cone depth (stereo.yaml, section cone_depth)."""
+
+    # the box's pixel coordinate minus this is the intrinsics' coordinate (centres at integers)
+    box_pixel_offset_px: float = 0.5
+    # stereo sample: a region of the box, as fractions of its width and height (top = 0)
+    sample_x_fraction: tuple[float, float] = (0.3, 0.7)
+    sample_y_fraction: tuple[float, float] = (0.35, 0.9)
+    sample_percentile: float = 50.0
+    min_valid_pixels: int = 3
+    # temporal smoothing: the last window_frames stereo points of a cone, none older than this
+    window_frames: int = 5
+    window_max_age_s: float = 1.0
+    # association of boxes to cones when no track ids are given (odom, m)
+    association_gate_m: float = 0.6
+    association_gate_per_m: float = 0.08
+    track_max_age_s: float = 1.0
+    # final = weighted mean of the estimates there are
+    weight_smoothed: float = 0.5
+    weight_position: float = 0.5
+    weight_box_size: float = 0.0
+    fallback_weight_position: float = 1.0  # when there is no smoothed stereo depth
+    fallback_weight_box_size: float = 0.0
+    min_depth_m: float = 0.5
+    max_depth_m: float = 20.0
+    ground_z_m: float = 0.0  # the flat ground's height in base_link
+    # cone shapes (fsai.sim.synthetic_lidar SMALL_CONE, LARGE_CONE; FS rules)
+    small_cone_height_m: float = 0.325
+    large_cone_height_m: float = 0.505
+    # the box's bottom edge is the base plate's nearest ground point: half the plate's width
+    # (0.114, 0.1425 m) to half its diagonal (0.161, 0.2015 m) before the axis, by the view
+    small_cone_ground_to_axis_m: float = 0.15
+    large_cone_ground_to_axis_m: float = 0.185
+    small_cone_surface_to_axis_m: float = 0.06  # mean body radius over the sampled band
+    large_cone_surface_to_axis_m: float = 0.075
+    # covariance: sigma_range = a + b * depth^2 (stereo and ground rows both go as depth^2),
+    # sigma_lateral = c + depth * sigma_px / fx
+    range_sigma_m: float = 0.05
+    range_sigma_per_m2: float = 0.004
+    lateral_sigma_m: float = 0.03
+    lateral_sigma_px: float = 1.0
+
+
+def check_cone_depth_config(c: ConeDepthConfig) -> None:
+    """Raises ConfigError naming the first inconsistent setting."""
+    for name in ("sample_x_fraction", "sample_y_fraction"):
+        lo, hi = getattr(c, name)
+        if not 0.0 <= lo < hi <= 1.0:
+            raise ConfigError(f"cone_depth.{name}: expected 0 <= low < high <= 1, got {lo, hi}")
+    if not 0.0 <= c.sample_percentile <= 100.0:
+        raise ConfigError("cone_depth.sample_percentile: expected 0..100")
+    if c.min_valid_pixels < 1 or c.window_frames < 1:
+        raise ConfigError("cone_depth: min_valid_pixels and window_frames must be >= 1")
+    weights = (c.weight_smoothed, c.weight_position, c.weight_box_size)
+    fallback = (c.fallback_weight_position, c.fallback_weight_box_size)
+    if min(*weights, *fallback) < 0.0 or sum(weights) <= 0.0 or sum(fallback) <= 0.0:
+        raise ConfigError("cone_depth: weights must be >= 0 with a positive sum (both sets)")
+    if not 0.0 < c.min_depth_m < c.max_depth_m:
+        raise ConfigError("cone_depth: expected 0 < min_depth_m < max_depth_m")
+
+
+def load_cone_depth_config(path: str | Path | None = None) -> ConeDepthConfig:
+    """The cone_depth section of a stereo configuration file (the packaged one when None)."""
+    path = default_path("stereo.yaml") if path is None else Path(path)
+    data = load_yaml(path)
+    unknown = set(data) - set(SECTIONS)
+    if unknown:
+        raise ConfigError(f"{path}: unknown section {sorted(unknown)[0]!r}")
+    config = apply_mapping(ConeDepthConfig(), data.get("cone_depth", {}), "cone_depth")
+    check_cone_depth_config(config)
+    return config
+
+
+@dataclass(frozen=True)
+class CameraCone:
+    """One camera-detected cone in base_link."""
+
+    x: float
+    y: float
+    class_id: int
+    confidence: float
+    covariance: np.ndarray  # (2, 2) over x, y (m^2)
+    depth_m: float  # the final depth: optical z of the base centre
+    estimates: dict[str, float]  # every estimate's depth (ESTIMATES), NaN where there is none
+    track_id: int
+    box: tuple[float, float, float, float]
+
+    @property
+    def range_m(self) -> float:
+        return math.hypot(self.x, self.y)
+
+
+class CameraGeometry:
+    """Rays of camera_left's pixels in base_link and depths of base_link points."""
+
+    def __init__(self, camera: CameraModel) -> None:
+        self.camera = camera
+        self.K_inv = np.linalg.inv(camera.K)
+        self.R = np.asarray(camera.base_T_optical, float)[:3, :3]
+        self.origin = np.asarray(camera.base_T_optical, float)[:3, 3]
+        self.fx = float(camera.K[0, 0])
+        self.fy = float(camera.K[1, 1])
+
+    def rays(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(N, 3) base_link directions of pixels (u, v), scaled to optical z = 1."""
+        pix = np.stack([np.asarray(u, float), np.asarray(v, float), np.ones(np.shape(u))], -1)
+        return pix @ self.K_inv.T @ self.R.T
+
+    def depth_of(self, points: np.ndarray) -> np.ndarray:
+        """Optical z (m) of (N, 3) base_link points."""
+        return (np.asarray(points, float) - self.origin) @ self.R[:, 2]
+
+    def ground_points(self, u: np.ndarray, v: np.ndarray, ground_z: float) -> np.ndarray:
+        """(N, 3) where the rays of (u, v) meet the ground; NaN for rays that do not descend."""
+        d = self.rays(u, v)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (ground_z - self.origin[2]) / d[:, 2]
+        t = np.where(d[:, 2] < -1e-9, t, np.nan)
+        return self.origin + t[:, None] * d
+
+    def base_points_at_depth(
+        self, u: np.ndarray, v: np.ndarray, depth: np.ndarray, ground_z: float
+    ) -> np.ndarray:
+        """(N, 3) ground points under the rays of (u, v) (along their horizontal direction from
+        the camera) whose optical z is `depth`."""
+        d = self.rays(u, v)
+        h = d[:, :2] / np.linalg.norm(d[:, :2], axis=1, keepdims=True)
+        z0 = (np.array([*self.origin[:2], ground_z]) - self.origin) @ self.R[:, 2]
+        slope = h @ self.R[:2, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (np.asarray(depth, float) - z0) / slope
+        xy = self.origin[:2] + s[:, None] * h
+        return np.column_stack([xy, np.full(len(xy), ground_z)])
+
+    def horizontal(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(N, 2) unit horizontal directions of the rays of (u, v)."""
+        d = self.rays(u, v)[:, :2]
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def check_detections(boxes: object) -> np.ndarray:
+    """A structured array with the detector's fields (fsai.perception.detector.DETECTION_DTYPE)."""
+    if not isinstance(boxes, np.ndarray) or boxes.dtype.names is None:
+        raise TypeError(f"detections must be a structured array with fields {BOX_FIELDS}")
+    missing = [f for f in BOX_FIELDS if f not in boxes.dtype.names]
+    if missing:
+        raise TypeError(f"detections lack the field(s) {missing}; expected {BOX_FIELDS}")
+    if boxes.ndim != 1:
+        raise ValueError(f"detections must be one-dimensional, got shape {boxes.shape}")
+    return boxes
+
+
+@dataclass
+class _Track:
+    """One cone followed over frames: its stereo points (odom) and last position (odom)."""
+
+    id: int
+    class_id: int
+    last_seen: float
+    position: np.ndarray  # (2,) odom
+    stereo: deque[tuple[float, np.ndarray]] = field(default_factory=deque)  # stamp, odom xy
+
+
+class ConeDepthEstimator:
+    """Boxes and a stereo depth map in, cones in base_link out; keeps per-cone windows."""
+
+    def __init__(self, camera: CameraModel, config: ConeDepthConfig | None = None) -> None:
+        self.config = load_cone_depth_config() if config is None else config
+        check_cone_depth_config(self.config)
+        self.geometry = CameraGeometry(camera)
+        self.camera = camera
+        self._tracks: dict[int, _Track] = {}
+        self._next_id = 0
+
+    def reset(self) -> None:
+        self._tracks.clear()
+        self._next_id = 0
+
+    # ---------------------------------------------------------------------------------------
+    # the single-frame estimates, vectorised over boxes
+    # ---------------------------------------------------------------------------------------
+
+    def _shape_of(self, class_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c = self.config
+        large = class_ids == LARGE_ORANGE
+        height = np.where(large, c.large_cone_height_m, c.small_cone_height_m)
+        half = np.where(large, c.large_cone_ground_to_axis_m, c.small_cone_ground_to_axis_m)
+        axis = np.where(large, c.large_cone_surface_to_axis_m, c.small_cone_surface_to_axis_m)
+        return height, half, axis
+
+    def stereo_samples(self, boxes: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The percentile of valid depths in each box's sample region and that region's centre
+        row (intrinsics coordinates); NaN where fewer than min_valid_pixels are valid."""
+        c = self.config
+        h_img, w_img = depth.shape
+        out = np.full(len(boxes), np.nan)
+        rows = np.full(len(boxes), np.nan)
+        for i, b in enumerate(boxes):
+            w, h = float(b["x2"] - b["x1"]), float(b["y2"] - b["y1"])
+            xa, xb = b["x1"] + w * c.sample_x_fraction[0], b["x1"] + w * c.sample_x_fraction[1]
+            ya, yb = b["y1"] + h * c.sample_y_fraction[0], b["y1"] + h * c.sample_y_fraction[1]
+            # pixel k (centre k + 0.5) is in [a, b); at least the region's centre pixel
+            c0, c1 = math.ceil(xa - 0.5), math.ceil(xb - 0.5)
+            r0, r1 = math.ceil(ya - 0.5), math.ceil(yb - 0.5)
+            c1, r1 = max(c1, c0 + 1), max(r1, r0 + 1)
+            c0, c1 = max(c0, 0), min(c1, w_img)
+            r0, r1 = max(r0, 0), min(r1, h_img)
+            rows[i] = 0.5 * (r0 + r1 - 1)
+            if c0 >= c1 or r0 >= r1:
+                continue
+            values = depth[r0:r1, c0:c1]
+            values = values[np.isfinite(values)]
+            if len(values) >= c.min_valid_pixels:
+                out[i] = float(np.percentile(values, c.sample_percentile))
+        return out, rows
+
+    def single_frame(self, boxes: np.ndarray, depth: np.ndarray | None) -> dict[str, np.ndarray]:
+        """Per box: the stereo, position and box-size estimates as base_link ground points
+        ((N, 3), NaN where missing) and the box centre's pixel (u, v)."""
+        c, g = self.config, self.geometry
+        off = c.box_pixel_offset_px
+        x1, y1 = boxes["x1"].astype(float), boxes["y1"].astype(float)
+        x2, y2 = boxes["x2"].astype(float), boxes["y2"].astype(float)
+        u = 0.5 * (x1 + x2) - off
+        v = 0.5 * (y1 + y2) - off
+        height, half, axis = self._shape_of(boxes["class_id"])
+        ahead = g.horizontal(u, v)
+        # position: the bottom edge on the ground, then back to the centre
+        ground = g.ground_points(u, y2 - off, c.ground_z_m)
+        position = ground.copy()
+        position[:, :2] += half[:, None] * ahead
+        # stereo: the surface's depth on the box's column, then back to the axis
+        stereo = np.full((len(boxes), 3), np.nan)
+        if depth is not None:
+            z_surface, rows = self.stereo_samples(boxes, depth)
+            ok = np.isfinite(z_surface)
+            if np.any(ok):
+                surface = g.origin + z_surface[ok, None] * g.rays(u[ok], rows[ok])
+                stereo[ok, :2] = surface[:, :2] + axis[ok, None] * ahead[ok]
+                stereo[ok, 2] = c.ground_z_m
+        box_size = self._box_size_points(u, x1, y1, y2, height, half)
+        return {"u": u, "v": v, "stereo": stereo, "position": position, "box_size": box_size}
+
+    def _box_size_points(
+        self,
+        u: np.ndarray,
+        x1: np.ndarray,
+        y1: np.ndarray,
+        y2: np.ndarray,
+        height: np.ndarray,
+        half: np.ndarray,
+    ) -> np.ndarray:
+        """Base centres at which a cone of `height` spans rows y1..y2 (tip to the plate's near
+        edge) along the box column's horizontal ray; bisection on the distance."""
+        c, g = self.config, self.geometry
+        n = len(u)
+        out = np.full((n, 3), np.nan)
+        if n == 0:
+            return out
+        span = y2 - y1
+        ahead = g.horizontal(u, 0.5 * (y1 + y2) - c.box_pixel_offset_px)
+        foot = np.array([*g.origin[:2], c.ground_z_m])
+
+        def rows_span(s: np.ndarray) -> np.ndarray:
+            centre = foot + np.column_stack([s[:, None] * ahead, np.zeros(n)])
+            tip = centre + np.column_stack([np.zeros((n, 2)), height])
+            near = centre - np.column_stack([half[:, None] * ahead, np.zeros(n)])
+            return self._row(near) - self._row(tip)
+
+        lo = np.full(n, c.min_depth_m)
+        hi = np.full(n, 3.0 * c.max_depth_m)
+        for _ in range(40):  # the span shrinks with distance: bisection to ~1e-10 of the range
+            mid = 0.5 * (lo + hi)
+            far = rows_span(mid) < span
+            hi = np.where(far, mid, hi)
+            lo = np.where(far, lo, mid)
+        s = 0.5 * (lo + hi)
+        ok = (span > 0) & (s > c.min_depth_m * 1.001) & (s < 3.0 * c.max_depth_m * 0.999)
+        out[ok, :2] = foot[:2] + s[ok, None] * ahead[ok]
+        out[ok, 2] = c.ground_z_m
+        return out
+
+    def _row(self, points: np.ndarray) -> np.ndarray:
+        """Image row (intrinsics coordinates) of base_link points."""
+        g = self.geometry
+        cam = (points - g.origin) @ g.R
+        return g.fy * cam[:, 1] / cam[:, 2] + self.camera.K[1, 2]
+
+    # ---------------------------------------------------------------------------------------
+    # the frame update
+    # ---------------------------------------------------------------------------------------
+
+    def update(
+        self,
+        detections: np.ndarray,
+        depth: np.ndarray | None,
+        stamp: float,
+        odom_T_base: np.ndarray | None = None,
+        track_ids: np.ndarray | None = None,
+    ) -> list[CameraCone]:
+        """The cones of one frame's boxes, given the stereo depth map (None: no stereo) and
+        the ego pose in odom (4 x 4; None: a car standing still). `track_ids` (N,) name the
+        cone of each box; without them boxes are associated to the cones seen before."""
+        boxes = check_detections(detections)
+        if depth is not None:
+            shape = (self.camera.height_px, self.camera.width_px)
+            if not isinstance(depth, np.ndarray) or depth.shape != shape:
+                got = getattr(depth, "shape", type(depth).__name__)
+                raise ValueError(f"depth must be an {shape} array (the camera's size), got {got}")
+        if track_ids is not None and len(track_ids) != len(boxes):
+            raise ValueError(f"track_ids must have one id per box ({len(boxes)})")
+        pose = np.eye(4) if odom_T_base is None else np.asarray(odom_T_base, float)
+        if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+            raise ValueError("odom_T_base must be a finite 4 x 4 transform")
+        self._forget(stamp)
+        if len(boxes) == 0:
+            return []
+        est = self.single_frame(boxes, depth)
+        c, g = self.config, self.geometry
+        depths = {name: g.depth_of(est[name]) for name in ("stereo", "position", "box_size")}
+        for value in depths.values():
+            value[(value < c.min_depth_m) | (value > c.max_depth_m)] = np.nan
+        raw = self._combine(depths["stereo"], depths["position"], depths["box_size"])
+        raw_points = g.base_points_at_depth(est["u"], est["v"], raw, c.ground_z_m)
+        ids = self._assign(boxes, raw_points, raw, pose, stamp, track_ids)
+        smoothed = np.full(len(boxes), np.nan)
+        for i, tid in enumerate(ids):
+            track = self._tracks[tid]
+            if np.isfinite(depths["stereo"][i]):
+                track.stereo.append((stamp, _to_odom(pose, est["stereo"][i, :2])))
+                while len(track.stereo) > c.window_frames:
+                    track.stereo.popleft()
+            if track.stereo:
+                mean = np.mean([p for _, p in track.stereo], axis=0)
+                point = np.array([*_from_odom(pose, mean), c.ground_z_m])
+                smoothed[i] = g.depth_of(point[None])[0]
+        smoothed[(smoothed < c.min_depth_m) | (smoothed > c.max_depth_m)] = np.nan
+        final = self._combine(smoothed, depths["position"], depths["box_size"])
+        points = g.base_points_at_depth(est["u"], est["v"], final, c.ground_z_m)
+        cones = []
+        for i, b in enumerate(boxes):
+            if not np.isfinite(final[i]):
+                continue
+            track = self._tracks[ids[i]]
+            track.position = _to_odom(pose, points[i, :2])
+            estimates = {
+                "stereo": float(depths["stereo"][i]),
+                "smoothed": float(smoothed[i]),
+                "position": float(depths["position"][i]),
+                "box_size": float(depths["box_size"][i]),
+                "final": float(final[i]),
+            }
+            cones.append(
+                CameraCone(
+                    x=float(points[i, 0]),
+                    y=float(points[i, 1]),
+                    class_id=int(b["class_id"]),
+                    confidence=float(b["confidence"]),
+                    covariance=self.covariance(points[i, :2], float(final[i])),
+                    depth_m=float(final[i]),
+                    estimates=estimates,
+                    track_id=int(ids[i]),
+                    box=(float(b["x1"]), float(b["y1"]), float(b["x2"]), float(b["y2"])),
+                )
+            )
+        return cones
+
+    def _combine(self, stereo: np.ndarray, position: np.ndarray, box: np.ndarray) -> np.ndarray:
+        """The weighted mean of the estimates there are (the fallback weights without stereo)."""
+        c = self.config
+        has = np.isfinite(stereo)
+        w_s = np.where(has, c.weight_smoothed, 0.0)
+        w_p = np.where(has, c.weight_position, c.fallback_weight_position)
+        w_b = np.where(has, c.weight_box_size, c.fallback_weight_box_size)
+        w_p = np.where(np.isfinite(position), w_p, 0.0)
+        w_b = np.where(np.isfinite(box), w_b, 0.0)
+        total = w_s + w_p + w_b
+        value = (
+            w_s * np.nan_to_num(stereo) + w_p * np.nan_to_num(position) + w_b * np.nan_to_num(box)
+        )
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = value / total
+        # nothing weighted there (e.g. only a box-size depth with weight 0): the box size
+        return np.where(total > 0.0, out, box)
+
+    def covariance(self, xy: np.ndarray, depth: float) -> np.ndarray:
+        """(2, 2) base_link covariance: range along the camera's view, lateral across it."""
+        c = self.config
+        sigma_r = c.range_sigma_m + c.range_sigma_per_m2 * depth**2
+        sigma_t = c.lateral_sigma_m + depth * c.lateral_sigma_px / self.geometry.fx
+        view = np.asarray(xy, float) - self.geometry.origin[:2]
+        norm = float(np.linalg.norm(view))
+        e = view / norm if norm > 1e-9 else np.array([1.0, 0.0])
+        n = np.array([-e[1], e[0]])
+        return sigma_r**2 * np.outer(e, e) + sigma_t**2 * np.outer(n, n)
+
+    # ---------------------------------------------------------------------------------------
+    # tracks
+    # ---------------------------------------------------------------------------------------
+
+    def _forget(self, stamp: float) -> None:
+        c = self.config
+        for tid in [
+            t for t, tr in self._tracks.items() if stamp - tr.last_seen > c.track_max_age_s
+        ]:
+            del self._tracks[tid]
+        for track in self._tracks.values():
+            while track.stereo and stamp - track.stereo[0][0] > c.window_max_age_s:
+                track.stereo.popleft()
+
+    def _assign(
+        self,
+        boxes: np.ndarray,
+        points: np.ndarray,
+        depth: np.ndarray,
+        pose: np.ndarray,
+        stamp: float,
+        track_ids: np.ndarray | None,
+    ) -> list[int]:
+        """The track of each box: the given ids, or greedy nearest-neighbour in odom."""
+        n = len(boxes)
+        odom = np.array([_to_odom(pose, p[:2]) for p in points]).reshape(n, 2)
+        ids: list[int | None] = [None] * n
+        if track_ids is not None:
+            ids = [int(t) for t in track_ids]
+        else:
+            c = self.config
+            existing = list(self._tracks.values())
+            pairs = []
+            for i in range(n):
+                if not np.isfinite(odom[i]).all():
+                    continue
+                gate = c.association_gate_m + c.association_gate_per_m * depth[i]
+                for track in existing:
+                    if track.class_id != int(boxes["class_id"][i]):
+                        continue
+                    dist = float(np.linalg.norm(track.position - odom[i]))
+                    if dist <= gate:
+                        pairs.append((dist, i, track.id))
+            used: set[int] = set()
+            for _, i, tid in sorted(pairs):
+                if ids[i] is None and tid not in used:
+                    ids[i] = tid
+                    used.add(tid)
+        out = []
+        for i, tid in enumerate(ids):
+            if tid is None:
+                tid = self._new_id()
+            track = self._tracks.get(tid)
+            if track is None:
+                position = odom[i] if np.isfinite(odom[i]).all() else np.zeros(2)
+                track = self._tracks[tid] = _Track(tid, int(boxes["class_id"][i]), stamp, position)
+            track.last_seen = stamp
+            out.append(tid)
+        return out
+
+    def _new_id(self) -> int:
+        while self._next_id in self._tracks:
+            self._next_id += 1
+        self._next_id += 1
+        return self._next_id - 1
+
+
+def _to_odom(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    return pose[:2, :2] @ np.asarray(xy, float) + pose[:2, 3]
+
+
+def _from_odom(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    return pose[:2, :2].T @ (np.asarray(xy, float) - pose[:2, 3])

@@ -1,0 +1,179 @@
+"""Stereo depth: the Python face of fsai._core.perception.StereoMatcher.
+
+The C++ core does the work (grey conversion, OpenCV's matcher, fixed-point disparity to depth);
+this module maps python/fsai/config/stereo.yaml onto it, describes the camera (intrinsics,
+baseline, mount) and checks the images before they cross, so a bad image is a clear error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fsai._core import perception as _core
+from fsai.config import ConfigError, apply_mapping, default_path, load_yaml
+from fsai.msgs import StereoImages
+
+if TYPE_CHECKING:
+    from fsai.sim.camera_sensor import StereoCamera
+
+SECTIONS = ("matcher", "horizon_crop", "cone_depth")
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """A rectified stereo camera: camera_left's intrinsics, the baseline and the mount.
+
+    K : 3x3 intrinsics of both rectified images (pixel centres at integer coordinates).
+    base_T_optical : 4x4 pose of camera_left's optical frame (z forward, x right, y down) in
+        base_link.
+    """
+
+    K: np.ndarray
+    baseline_m: float
+    base_T_optical: np.ndarray
+    width_px: int
+    height_px: int
+
+    @classmethod
+    def from_stereo_camera(cls, camera: StereoCamera) -> CameraModel:
+        """The model of the simulator's camera (its K, baseline and mount)."""
+        return cls(
+            K=camera.K,
+            baseline_m=camera.baseline_m,
+            base_T_optical=np.array(camera.base_T_optical, float),
+            width_px=camera.width,
+            height_px=camera.height,
+        )
+
+    @property
+    def focal_px(self) -> float:
+        return float(self.K[0, 0])
+
+    def horizon_row(self) -> float:
+        """The top-most row (over the image's columns) where a level ray meets the image: the
+        horizon of a flat ground. -inf when the camera looks straight down."""
+        r = self.base_T_optical[:3, :3]
+        k_inv = np.linalg.inv(self.K)
+        rows = []
+        for u in (0.0, self.width_px - 1.0):
+            # base-link z of the ray through (u, v) is a + b * v; zero at the horizon
+            a = r[2] @ (k_inv @ np.array([u, 0.0, 1.0]))
+            b = r[2] @ (k_inv @ np.array([0.0, 1.0, 0.0]))
+            rows.append(-a / b if abs(b) > 1e-12 else -math.inf)
+        return min(rows)
+
+
+@dataclass
+class HorizonCrop:
+    """Rows far above the horizon (sky, beyond max depth for a camera above the cones) are not
+    matched: the matcher's row_begin_px follows from the camera and this margin."""
+
+    enabled: bool = True
+    margin_deg: float = 8.0
+
+
+@dataclass
+class StereoSettings:
+    """The stereo stage's settings (for cone_depth see fsai.perception.cone_depth)."""
+
+    matcher: _core.StereoConfig
+    horizon_crop: HorizonCrop = field(default_factory=HorizonCrop)
+
+
+def load_stereo_settings(path: str | Path | None = None) -> StereoSettings:
+    """Reads a stereo configuration file (the packaged stereo.yaml when `path` is None)."""
+    path = default_path("stereo.yaml") if path is None else Path(path)
+    data = load_yaml(path)
+    unknown = set(data) - set(SECTIONS)
+    if unknown:
+        raise ConfigError(f"{path}: unknown section {sorted(unknown)[0]!r}")
+    matcher = apply_mapping(_core.StereoConfig(), data.get("matcher", {}), "matcher")
+    crop = apply_mapping(HorizonCrop(), data.get("horizon_crop", {}), "horizon_crop")
+    return StereoSettings(matcher=matcher, horizon_crop=crop)
+
+
+def check_image(image: object, name: str) -> np.ndarray:
+    """The image as a C-contiguous uint8 (H, W) or (H, W, 3) array, or a clear error."""
+    if image is None:
+        raise TypeError(f"{name} image is None")
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"{name} image must be a numpy array, got {type(image).__name__}")
+    if image.dtype != np.uint8:
+        raise TypeError(
+            f"{name} image must be uint8, got {image.dtype}; "
+            "convert with np.clip(image, 0, 255).astype(np.uint8)"
+        )
+    if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] in (1, 3))):
+        raise ValueError(f"{name} image must have shape (H, W) or (H, W, 3), got {image.shape}")
+    if image.size == 0:
+        raise ValueError(f"{name} image is empty, shape {image.shape}")
+    return np.ascontiguousarray(image)
+
+
+def check_pair(left: object, right: object) -> tuple[np.ndarray, np.ndarray]:
+    """Both images checked (see check_image) and of the same shape."""
+    lhs, rhs = check_image(left, "left"), check_image(right, "right")
+    if lhs.shape != rhs.shape:
+        raise ValueError(
+            f"left and right images must have the same shape, got {lhs.shape} and {rhs.shape}"
+        )
+    return lhs, rhs
+
+
+def matcher_config(settings: StereoSettings, camera: CameraModel) -> _core.StereoConfig:
+    """The matcher's settings for this camera: the horizon crop applied (a copy)."""
+    config = _core.StereoConfig()
+    for name in dir(settings.matcher):
+        if not name.startswith("_") and not callable(getattr(settings.matcher, name)):
+            setattr(config, name, getattr(settings.matcher, name))
+    crop = settings.horizon_crop
+    if crop.enabled:
+        fy = float(camera.K[1, 1])
+        row = camera.horizon_row() - fy * math.tan(math.radians(crop.margin_deg))
+        begin = int(min(max(math.floor(row), 0), camera.height_px - 1)) if math.isfinite(row) else 0
+        config.row_begin_px = max(config.row_begin_px, begin)
+    return config
+
+
+class StereoDepth:
+    """Dense depth (m) of camera_left's pixels from rectified stereo pairs."""
+
+    def __init__(self, camera: CameraModel, settings: StereoSettings | None = None) -> None:
+        self.camera = camera
+        self.settings = load_stereo_settings() if settings is None else settings
+        self.config = matcher_config(self.settings, camera)
+        self._matcher = _core.StereoMatcher(self.config, camera.focal_px, camera.baseline_m)
+
+    def compute(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Disparity (px) and depth (m), each (H, W) float32, NaN where invalid or beyond
+        max_depth_m. Images: uint8, grey (H, W) or RGB (H, W, 3), the camera's size."""
+        lhs, rhs = self._checked(left, right)
+        return self._matcher.compute(lhs, rhs)
+
+    def depth(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+        """Depth (m) only, (H, W) float32, NaN where invalid."""
+        lhs, rhs = self._checked(left, right)
+        return self._matcher.depth(lhs, rhs)
+
+    def depth_of(self, images: StereoImages) -> np.ndarray:
+        """Depth of a StereoImages message (frame camera_left)."""
+        if images.frame_id != "camera_left":
+            raise ValueError(f"stereo images must be in camera_left, got {images.frame_id!r}")
+        return self.depth(images.left, images.right)
+
+    @property
+    def stats(self) -> dict:
+        """The last pair's step times (ms) and pixel counts."""
+        return self._matcher.stats
+
+    def _checked(self, left: object, right: object) -> tuple[np.ndarray, np.ndarray]:
+        lhs, rhs = check_pair(left, right)
+        expected = (self.camera.height_px, self.camera.width_px)
+        if lhs.shape[:2] != expected:
+            raise ValueError(f"images must be {expected} (the camera's size), got {lhs.shape[:2]}")
+        return lhs, rhs
