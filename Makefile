@@ -8,8 +8,11 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 JOBS ?= 2
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# libgl1, libglib2.0-0: opencv-python (which ultralytics pulls in beside the headless build)
+# links them.
 APT_PACKAGES := build-essential cmake ninja-build pkg-config python3-dev python3-venv \
-	libeigen3-dev libpcl-dev libopencv-dev libgtest-dev clang-format
+	libeigen3-dev libpcl-dev libopencv-dev libgtest-dev clang-format \
+	libgl1 libglib2.0-0
 STAMP := $(VENV)/.fsai-installed
 CPP_BUILD := build/cpp
 CPP_SOURCES = $(shell find cpp -name '*.cpp' -o -name '*.hpp')

@@ -138,6 +138,24 @@ lighting:  # presets, chosen per run; sun direction in the track frame
     haze_rgb: [0.3, 0.3, 0.38]
     sky_top_rgb: [0.1, 0.12, 0.25]
     sky_horizon_rgb: [0.4, 0.3, 0.35]
+  # grey sky, no sun to see: soft light from above, no glare, mild haze. The detector's
+  # training never uses it, so its held-out "unseen" images test a lighting it never saw.
+  overcast:
+    sun_azimuth_deg: 90.0
+    sun_elevation_deg: 75.0
+    ambient: 0.75
+    diffuse: 0.15
+    specular: 0.0
+    exposure: 0.9
+    contrast: 0.85
+    gamma: 1.0
+    noise_std: 0.02
+    glare_strength: 0.0
+    glare_width_deg: 20.0
+    visibility_m: 250.0
+    haze_rgb: [0.72, 0.73, 0.75]
+    sky_top_rgb: [0.62, 0.64, 0.68]
+    sky_horizon_rgb: [0.78, 0.79, 0.8]
 
 # IMU, GNSS and wheel speeds: rates, noise, latency (the sensor's stamp to its delivery),
 # dropouts. Mounts: frames.yaml.

@@ -209,6 +209,20 @@ def _default_lighting() -> dict[str, LightingPreset]:
             sky_top_rgb=(0.1, 0.12, 0.25),
             sky_horizon_rgb=(0.4, 0.3, 0.35),
         ),
+        "overcast": LightingPreset(
+            sun_azimuth_deg=90.0,
+            sun_elevation_deg=75.0,
+            ambient=0.75,
+            diffuse=0.15,
+            specular=0.0,
+            exposure=0.9,
+            contrast=0.85,
+            noise_std=0.02,
+            visibility_m=250.0,
+            haze_rgb=(0.72, 0.73, 0.75),
+            sky_top_rgb=(0.62, 0.64, 0.68),
+            sky_horizon_rgb=(0.78, 0.79, 0.8),
+        ),
     }
 
 

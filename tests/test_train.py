@@ -1,0 +1,103 @@
+"""The detector's training pipeline: a smoke-sized model trained offline, exported, loaded.
+
+ultralytics and torch are the optional ``training`` extra; without them the smoke test skips.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+
+from fsai.perception.dataset import build_dataset, load_dataset_config
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ROOT / "python" / "fsai" / "perception" / "models"
+SHIPPED = MODELS / "cones_yolov8.onnx"
+HAVE_TRAINING = all(importlib.util.find_spec(m) for m in ("ultralytics", "torch", "onnx"))
+
+# Runs the training module with every socket call refused and reported: nothing may try.
+_NO_NETWORK = """
+import runpy, socket, sys
+
+def refuse(*args, **kwargs):
+    sys.stderr.write(f"NETWORK ATTEMPT {args[:2]!r}\\n")
+    raise OSError("no network in this test")
+
+socket.getaddrinfo = refuse
+socket.create_connection = refuse
+socket.socket.connect = refuse
+socket.socket.connect_ex = refuse
+sys.argv = ["fsai.perception.train", *sys.argv[1:]]
+runpy.run_module("fsai.perception.train", run_name="__main__")
+"""
+
+
+def _session(path: Path) -> ort.InferenceSession:
+    return ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+
+
+@pytest.mark.skipif(not HAVE_TRAINING, reason="ultralytics/torch/onnx (extra 'training') missing")
+def test_smoke_training_offline_exports_an_onnx_model(tmp_path: Path) -> None:
+    cfg = load_dataset_config()
+    cfg.images, cfg.unseen_images, cfg.images_per_world = 8, 2, 4
+    build_dataset(tmp_path / "data", cfg, seed=1, progress=False)
+    out = tmp_path / "run"
+    args = ["--data", str(tmp_path / "data" / "data.yaml"), "--out", str(out),
+            "--model", "cones_yolov8pico.yaml", "--epochs", "1", "--imgsz", "128",
+            "--batch", "4", "--workers", "0", "--export-shape", "96", "160"]  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("YOLO_", "ULTRALYTICS"))}
+    run = subprocess.run(
+        [sys.executable, "-c", _NO_NETWORK, *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        check=False,
+    )
+    log = run.stdout + run.stderr
+    assert run.returncode == 0, log[-3000:]
+    assert "NETWORK ATTEMPT" not in log, re.findall(r"NETWORK ATTEMPT.*", log)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics) >= {"val", "unseen", "onnx", "train_wall_s"}
+    assert 0.0 <= metrics["val"]["mAP50"] <= 1.0
+    session = _session(out / "cones_yolov8.onnx")
+    (inp,) = session.get_inputs()
+    assert inp.name == "images" and inp.shape == [1, 3, 96, 160]
+    (output,) = session.run(None, {"images": np.zeros((1, 3, 96, 160), np.float32)})
+    # (1, 4 box + 5 classes, anchors of strides 8, 16, 32)
+    assert output.shape == (1, 9, 12 * 20 + 6 * 10 + 3 * 5)
+    assert (out / "train" / "weights" / "last.pt").is_file()  # what --resume carries on from
+
+
+def test_shipped_model_loads_in_onnx_runtime() -> None:
+    assert SHIPPED.is_file(), "python/fsai/perception/models/cones_yolov8.onnx is missing"
+    assert SHIPPED.stat().st_size <= 15 * 2**20
+    session = _session(SHIPPED)
+    (inp,) = session.get_inputs()
+    assert inp.name == "images" and inp.shape == [1, 3, 384, 640]
+    (output,) = session.run(None, {"images": np.full((1, 3, 384, 640), 0.5, np.float32)})
+    assert output.shape == (1, 9, 48 * 80 + 24 * 40 + 12 * 20)
+    assert np.all(np.isfinite(output))
+    meta = session.get_modelmeta().custom_metadata_map
+    names = meta.get("names", "")
+    for name in ("orange", "yellow", "blue", "large_orange", "unknown"):
+        assert f"'{name}'" in names
+
+
+def test_nothing_but_train_imports_ultralytics() -> None:
+    package = ROOT / "python" / "fsai"
+    users = [
+        path.relative_to(package).as_posix()
+        for path in package.rglob("*.py")
+        if re.search(r"^\s*(import|from)\s+(ultralytics|torch)\b", path.read_text(), re.M)
+    ]
+    assert users == ["perception/train.py"]
