@@ -1,0 +1,34 @@
+# The camera cone detector (fsai.perception.detector.DetectorConfig): a YOLOv8 ONNX model run by
+# ONNX Runtime. Any model ultralytics exports for these five classes drops in unchanged.
+
+inference:
+  model: models/cones_yolov8.onnx  # relative paths are taken from python/fsai/perception
+  # the network's input (px) when the model's input axes are dynamic; a static model's own shape
+  # (or its ultralytics 'imgsz' metadata) wins
+  input_height_px: 384
+  input_width_px: 640
+  pad_grey: 114  # letterbox padding, as ultralytics trains with (0..255)
+  confidence_threshold: 0.25  # a box's best class score must exceed this (0..1)
+  iou_threshold: 0.6  # class-aware NMS: a box overlapping a better one of its class this much goes
+  max_candidates: 30000  # boxes past the threshold kept for NMS, best first (ultralytics' max_nms)
+  max_detections: 300  # boxes returned at most, best first
+  # ONNX Runtime on the CPU (0 = every core). Whole detect() on 640 x 360, this 2-core Xeon:
+  # the shipped pico model 21-23 ms on 2 spinning threads, 26-34 ms on 1, 27-32 ms on 2 that do
+  # not spin (yolov8n: 24, 40, 41 ms). Spinning threads lose badly to other busy processes
+  # (68 ms against 28 ms on 1 thread at a load of 3): set 1 where the CPU is shared.
+  intra_op_threads: 2
+  allow_spinning: true
+  execution_providers: [CPUExecutionProvider]  # e.g. [CUDAExecutionProvider, CPUExecutionProvider]
+  # class id -> name, the issue's order (as the seed paper's detector and the FSOCO-trained models)
+  class_names: [orange, yellow, blue, large_orange, unknown]
+
+evaluation:  # python -m fsai.bench detector
+  confidence_threshold: 0.001  # boxes scored for the AP curves (ultralytics' and COCO's val)
+  match_iou: 0.5  # a detection and a true box are one cone at this IoU (mAP50, class accuracy)
+  latency_images: 20  # images timed, each `latency_repeat` times after one warm-up call
+  latency_repeat: 5
+  range_band_edges_m: [0.0, 10.0, 20.0, 30.0, 60.0]  # recall by the cone's range from the camera
+  # with no --data: a small data set rendered for the run (python -m fsai.perception.dataset,
+  # its own seed), every seen-kind image in the test split (~12 images/s on one core)
+  render_test_images: 60
+  render_unseen_images: 60
