@@ -10,15 +10,13 @@ import numpy as np
 import pytest
 
 from fsai.config import ConfigError
+from fsai.perception.box_labels import LabelRules, render_labelled, silhouette_points
 from fsai.perception.dataset import (
     CLASS_NAMES,
     DatasetConfig,
-    LabelRules,
     build_dataset,
     dataset_config_from_mapping,
     load_dataset_config,
-    render_labelled,
-    silhouette_points,
 )
 from fsai.sim.camera_sensor import StereoCamera
 from fsai.sim.sensor_config import CameraConfig, SensorsConfig
