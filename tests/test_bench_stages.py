@@ -6,6 +6,7 @@ import argparse
 
 from fsai.benchmarks import ekf as ekf_bench
 from fsai.benchmarks import sim as sim_bench
+from fsai.sim.track import centreline
 from fsai.sim.track_io import load_track
 
 
@@ -20,7 +21,7 @@ def test_sim_bench_keys():
 
 def test_centreline_lies_between_the_boundaries():
     track = load_track("fssim_fsg")
-    path = sim_bench.centreline(track)
+    path = centreline(track)
     nearest_cone = [min((c.x - x) ** 2 + (c.y - y) ** 2 for c in track.cones) ** 0.5
                     for x, y in path]  # fmt: skip
     assert min(nearest_cone) > 1.0  # about half the track width from every cone

@@ -17,20 +17,13 @@ import time
 import numpy as np
 
 from fsai.sim.simulator import SimConfig, Simulator
-from fsai.sim.track import Pose, Track, boundaries
+from fsai.sim.track import Pose, centreline
 from fsai.sim.track_io import load_track
 from fsai.sim.vehicle import VehicleCommand
 
 CONTROL_DT_S = 0.01
 TARGET_SPEED_MPS = 7.0
 LOOKAHEAD_M = 4.0
-
-
-def centreline(track: Track) -> np.ndarray:
-    """Midpoints (N, 2) between each left boundary cone and the nearest right one."""
-    left, right = boundaries(track)
-    nearest = np.argmin(np.linalg.norm(left[:, None] - right[None], axis=2), axis=1)
-    return 0.5 * (left + right[nearest])
 
 
 class CentrelineFollower:

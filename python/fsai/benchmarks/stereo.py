@@ -23,12 +23,11 @@ import numpy as np
 
 from fsai._core import perception as _core
 from fsai.benchmarks.lidar import pin_to_one_core
-from fsai.benchmarks.sim import centreline
 from fsai.perception.cone_depth import ESTIMATES, ConeDepthEstimator, load_cone_depth_config
 from fsai.perception.stereo import CameraModel, StereoDepth, load_stereo_settings
 from fsai.sim.camera_sensor import StereoCamera
 from fsai.sim.sensor_config import CameraConfig
-from fsai.sim.track import Pose
+from fsai.sim.track import Pose, centreline
 from fsai.sim.track_io import load_track
 from fsai.sim.world import World
 

@@ -55,7 +55,7 @@ from fsai.sim.sensor_config import (
     SensorsConfig,
     load_sensors_config,
 )
-from fsai.sim.track import Pose, Track, TrackCone, boundaries
+from fsai.sim.track import Pose, Track, TrackCone, centreline
 from fsai.sim.track_generators import acceleration_track, random_track, skidpad_track
 from fsai.sim.track_io import load_track
 from fsai.sim.world import World
@@ -274,19 +274,14 @@ def knock_over_cones(world: World, cfg: SceneConfig, rng: np.random.Generator) -
 def centre_path(track: Track, max_pair_m: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
     """Points (N, 2) between the left and right boundaries and their headings (N,), in order.
 
-    Each left boundary cone pairs with its nearest right one when that is within
-    ``max_pair_m``. Falls back to a straight ahead of the start when a side has under two.
+    :func:`fsai.sim.track.centreline` with pairs up to ``max_pair_m`` apart; a straight ahead
+    of the start when that gives under two points.
     """
-    left, right = boundaries(track)
-    if len(left) >= 2 and len(right) >= 2:
-        d = np.linalg.norm(left[:, None, :] - right[None, :, :], axis=2)
-        nearest = np.argmin(d, axis=1)
-        close = d[np.arange(len(left)), nearest] < max_pair_m
-        mids = 0.5 * (left[close] + right[nearest[close]])
-        if len(mids) >= 2:
-            step = np.diff(mids, axis=0)
-            step = np.vstack([step, step[-1:]])
-            return mids, np.arctan2(step[:, 1], step[:, 0])
+    mids = centreline(track, max_pair_m)
+    if len(mids) >= 2:
+        step = np.diff(mids, axis=0)
+        step = np.vstack([step, step[-1:]])
+        return mids, np.arctan2(step[:, 1], step[:, 0])
     s = track.car_start
     along = np.linspace(0.0, _FALLBACK_PATH_M, 21)
     mids = np.column_stack([s.x + along * math.cos(s.yaw), s.y + along * math.sin(s.yaw)])

@@ -6,6 +6,7 @@ metres, x forward of the start, y to the left. Colours use the words of the trac
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -187,6 +188,18 @@ def boundaries(track: Track, max_gap_m: float = 12.0) -> tuple[np.ndarray, np.nd
         gaps = np.linalg.norm(np.diff(chain, axis=0), axis=1)
         sides.append(chain[np.r_[True, gaps > 0.01]])  # a duplicated cone once
     return sides[0], sides[1]
+
+
+def centreline(track: Track, max_pair_m: float = math.inf) -> np.ndarray:
+    """Midpoints (N, 2), in driving order, between each left boundary cone and the nearest
+    right one, where that one is within ``max_pair_m``. Empty when a side has no cone."""
+    left, right = boundaries(track)
+    if len(left) == 0 or len(right) == 0:
+        return np.zeros((0, 2))
+    d = np.linalg.norm(left[:, None, :] - right[None, :, :], axis=2)
+    nearest = np.argmin(d, axis=1)
+    close = d[np.arange(len(left)), nearest] < max_pair_m
+    return 0.5 * (left[close] + right[nearest[close]])
 
 
 def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
