@@ -174,7 +174,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     else:
         if cfg.resume:
             print(f"no {last} to resume from: training from the start", file=sys.stderr)
-        model = YOLO(resolve_model(cfg.model), task="detect")
+        source = resolve_model(cfg.model)
+        model = YOLO(source, task="detect")
         model.train(
             data=str(data),
             epochs=cfg.epochs,
@@ -195,7 +196,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             project=str(out),
             name="train",
             exist_ok=True,
-            pretrained=False,
+            # a checkpoint (.pt) starts from its weights; a YAML from random ones, never a download
+            pretrained=source.endswith(".pt"),
             amp=False,
             plots=False,
             verbose=True,
