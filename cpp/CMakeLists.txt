@@ -24,6 +24,7 @@ include(Dependencies)
 add_subdirectory(perception)
 add_subdirectory(ekf)
 add_subdirectory(control)
+add_subdirectory(fusion)
 
 if(FSAI_BUILD_TOOLS)
   add_subdirectory(tools)

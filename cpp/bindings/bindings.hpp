@@ -12,5 +12,6 @@ void define_perception(pybind11::module_& m);
 void define_stereo(pybind11::module_& m);  // into the perception submodule
 void define_ekf(pybind11::module_& m);
 void define_control(pybind11::module_& m);
+void define_fusion(pybind11::module_& m);
 
 }  // namespace fsai::bindings

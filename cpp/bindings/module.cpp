@@ -12,4 +12,6 @@ PYBIND11_MODULE(_core, m) {
   fsai::bindings::define_ekf(ekf);
   auto control = m.def_submodule("control", "Control: pure pursuit and the speed PID");
   fsai::bindings::define_control(control);
+  auto fusion = m.def_submodule("fusion", "LiDAR-camera fusion: projection, association, fusion");
+  fsai::bindings::define_fusion(fusion);
 }

@@ -26,3 +26,8 @@ add_executable(test_stereo test_stereo.cpp)
 fsai_set_options(test_stereo)
 target_link_libraries(test_stereo PRIVATE fsai_perception GTest::gtest GTest::gtest_main)
 gtest_discover_tests(test_stereo)
+
+add_executable(test_fusion test_fusion.cpp)
+fsai_set_options(test_fusion)
+target_link_libraries(test_fusion PRIVATE fsai_fusion GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_fusion)

@@ -1,0 +1,280 @@
+#include "fusion/cone_fusion.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "fusion/assignment.hpp"
+
+namespace fsai::fusion {
+
+namespace {
+
+constexpr double kForbidden = 1e9;
+
+double sum(const std::array<double, kNumClasses>& votes) {
+  return std::accumulate(votes.begin(), votes.end(), 0.0);
+}
+
+bool finite(const LidarCone& l) { return l.xy.allFinite() && std::isfinite(l.confidence); }
+
+bool finite(const CameraCone& c) {
+  return c.xy.allFinite() && c.box.allFinite() && std::isfinite(c.confidence);
+}
+
+double clamp01(double x) { return std::clamp(x, 0.0, 1.0); }
+
+// The covariance of the weighted mean of two independent estimates.
+Eigen::Matrix2d mean_covariance(const Eigen::Matrix2d& a, double wa, const Eigen::Matrix2d& b,
+                                double wb) {
+  const double total = wa + wb;
+  return (wa * wa * a + wb * wb * b) / (total * total);
+}
+
+}  // namespace
+
+double image_brightness(const std::uint8_t* rgb, int height, int width, int row_stride_bytes,
+                        int step) {
+  if (rgb == nullptr || height <= 0 || width <= 0) return 0.0;
+  step = std::max(step, 1);
+  double total = 0.0;
+  std::size_t count = 0;
+  for (int r = step / 2; r < height; r += step) {
+    const std::uint8_t* row = rgb + static_cast<std::ptrdiff_t>(r) * row_stride_bytes;
+    for (int c = step / 2; c < width; c += step) {
+      const std::uint8_t* px = row + 3 * c;
+      total += 0.299 * px[0] + 0.587 * px[1] + 0.114 * px[2];
+      ++count;
+    }
+  }
+  return count ? total / (255.0 * static_cast<double>(count)) : 0.0;
+}
+
+int orange_by_size(int class_id, int size_class) {
+  if (class_id != kOrange && class_id != kLargeOrange) return class_id;
+  if (size_class == kSmall) return kOrange;
+  if (size_class == kLarge) return kLargeOrange;
+  return class_id;
+}
+
+ConeFusion::ConeFusion(const CameraIntrinsics& intrinsics, const Eigen::Isometry3d& optical_T_base,
+                       const FusionConfig& config)
+    : config_(config), projector_(intrinsics, optical_T_base) {}
+
+void ConeFusion::reset() {
+  depth_correction_ = 1.0;
+  history_.clear();
+  frame_ = 0;
+  stats_ = FusionStats{};
+}
+
+double ConeFusion::light_factor(double brightness) const {
+  if (!(brightness >= 0.0)) return 1.0;  // no image (or NaN): nothing to lower it by
+  const WeightConfig& w = config_.weights;
+  const double span = std::max(w.bright_brightness - w.dark_brightness, 1e-6);
+  return std::clamp((brightness - w.dark_brightness) / span, w.min_light, 1.0);
+}
+
+double ConeFusion::camera_weight(const CameraCone& cone, double light) const {
+  const WeightConfig& w = config_.weights;
+  const double r = cone.xy.norm() / std::max(w.camera_range_m, 1e-6);
+  return w.camera_weight * clamp01(cone.confidence) * light / (1.0 + r * r);
+}
+
+double ConeFusion::lidar_weight(const LidarCone& cone) const {
+  const WeightConfig& w = config_.weights;
+  const double r = cone.xy.norm() / std::max(w.lidar_range_m, 1e-6);
+  return w.lidar_weight * clamp01(cone.confidence) / (1.0 + r * r);
+}
+
+CameraCone ConeFusion::corrected(const CameraCone& c) const {
+  if (!config_.depth_correction.enabled || depth_correction_ == 1.0) return c;
+  CameraCone out = c;
+  const Eigen::Vector2d origin = projector_.origin_base().head<2>();
+  // a depth scaled along the pixel's ray scales the ground point's offset from the camera
+  out.xy = origin + depth_correction_ * (c.xy - origin);
+  out.depth_m = depth_correction_ * c.depth_m;
+  out.covariance = depth_correction_ * depth_correction_ * c.covariance;
+  return out;
+}
+
+double ConeFusion::pair_cost(const LidarCone& l, const CameraCone& c) const {
+  const AssociationConfig& a = config_.association;
+  const double centre_z = l.size_class == kLarge ? a.large_cone_centre_m : a.small_cone_centre_m;
+  const Projection p = projector_.project(Eigen::Vector3d(l.xy.x(), l.xy.y(), centre_z));
+  if (!p.in_front) return kForbidden;
+  // box edges to the intrinsics' pixel centres: pixel i spans [i, i + 1), its centre is i
+  const double bu = 0.5 * (c.box[0] + c.box[2]) - 0.5;
+  const double bv = 0.5 * (c.box[1] + c.box[3]) - 0.5;
+  const double hw = 0.5 * std::abs(c.box[2] - c.box[0]) + a.box_margin_px;
+  const double hh = 0.5 * std::abs(c.box[3] - c.box[1]) + a.box_margin_px;
+  const double e = std::hypot((p.pixel.x() - bu) / hw, (p.pixel.y() - bv) / hh);
+  if (!(e <= a.box_gate)) return kForbidden;
+  double dz2 = 0.0;
+  if (std::isfinite(c.depth_m)) {
+    const double z_lidar = projector_.depth_of(Eigen::Vector3d(l.xy.x(), l.xy.y(), 0.0));
+    const double sigma = a.depth_sigma_m + a.depth_sigma_per_m * std::max(z_lidar, 0.0);
+    const double dz = std::abs(z_lidar - c.depth_m) / sigma;
+    if (dz > a.depth_gate_sigma) return kForbidden;
+    dz2 = dz * dz;
+  }
+  const double agreement = 1.0 - clamp01(l.confidence) * clamp01(c.confidence);
+  return a.weight_pixel * e * e + a.weight_depth * dz2 + a.weight_confidence * agreement;
+}
+
+std::vector<int> ConeFusion::associate(const std::vector<LidarCone>& lidar,
+                                       const std::vector<CameraCone>& camera) const {
+  Eigen::MatrixXd cost(lidar.size(), camera.size());
+  std::vector<CameraCone> fixed;
+  fixed.reserve(camera.size());
+  for (const CameraCone& c : camera) fixed.push_back(corrected(c));
+  for (std::size_t i = 0; i < lidar.size(); ++i) {
+    for (std::size_t j = 0; j < camera.size(); ++j) {
+      const bool ok = finite(lidar[i]) && finite(camera[j]);
+      cost(i, j) = ok ? pair_cost(lidar[i], fixed[j]) : kForbidden;
+    }
+  }
+  return solve_assignment(cost, kForbidden);
+}
+
+void ConeFusion::update_depth_correction(const LidarCone& l, const CameraCone& c) {
+  const DepthCorrectionConfig& d = config_.depth_correction;
+  if (!d.enabled || !(c.depth_m > 0.0)) return;
+  const double z_lidar = projector_.depth_of(Eigen::Vector3d(l.xy.x(), l.xy.y(), 0.0));
+  if (z_lidar < d.min_depth_m || z_lidar > d.max_depth_m) return;
+  const double log_ratio = std::log(z_lidar / c.depth_m);  // the raw (uncorrected) depth
+  const double log_max = std::log(std::max(d.max_ratio, 1.0));
+  if (!std::isfinite(log_ratio) || std::abs(log_ratio) > log_max) return;
+  double log_corr = std::log(depth_correction_);
+  log_corr += d.gain * (log_ratio - log_corr);
+  depth_correction_ = std::exp(std::clamp(log_corr, -log_max, log_max));
+}
+
+void ConeFusion::vote(const LidarCone& l, const CameraCone& c, double light) {
+  if (l.track_id < 0) return;
+  const ColourHistoryConfig& h = config_.colour;
+  History& track = history_[l.track_id];
+  track.last_seen = frame_;
+  const double r = l.xy.norm() / std::max(h.vote_range_m, 1e-6);
+  const double weight = clamp01(c.confidence) * light / (1.0 + r * r);
+  const int cls = orange_by_size(c.class_id, l.size_class);
+  if (cls < 0 || cls >= kNumClasses || !(weight > 0.0)) return;
+  track.votes[cls] += weight;
+  const double total = sum(track.votes);
+  if (total > h.max_votes) {
+    for (double& v : track.votes) v *= h.max_votes / total;
+  }
+}
+
+int ConeFusion::class_of(const LidarCone& l, int camera_class, double& share) const {
+  share = 0.0;
+  if (l.track_id >= 0) {
+    const auto it = history_.find(l.track_id);
+    if (it != history_.end()) {
+      const auto& votes = it->second.votes;
+      const double total = sum(votes);
+      const auto top = std::max_element(votes.begin(), votes.end());
+      if (total >= config_.colour.min_votes && *top >= config_.colour.min_share * total) {
+        share = *top / total;
+        return static_cast<int>(top - votes.begin());
+      }
+    }
+  }
+  if (camera_class >= 0 && camera_class < kNumClasses) {
+    share = 1.0;
+    return orange_by_size(camera_class, l.size_class);
+  }
+  return kUnknown;
+}
+
+void ConeFusion::forget_old_tracks() {
+  const auto max_tracks = static_cast<std::size_t>(std::max(config_.colour.max_tracks, 1));
+  if (history_.size() <= max_tracks) return;
+  std::vector<std::uint64_t> seen;
+  seen.reserve(history_.size());
+  for (const auto& [id, h] : history_) seen.push_back(h.last_seen);
+  const std::size_t drop = history_.size() - max_tracks / 2;  // forget in batches
+  std::nth_element(seen.begin(), seen.begin() + static_cast<std::ptrdiff_t>(drop - 1), seen.end());
+  const std::uint64_t cutoff = seen[drop - 1];
+  for (auto it = history_.begin(); it != history_.end();) {
+    it = it->second.last_seen <= cutoff ? history_.erase(it) : std::next(it);
+  }
+}
+
+std::array<double, kNumClasses> ConeFusion::colour_votes(int track_id) const {
+  const auto it = history_.find(track_id);
+  return it == history_.end() ? std::array<double, kNumClasses>{} : it->second.votes;
+}
+
+std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
+                                        const std::vector<CameraCone>& camera, double brightness) {
+  ++frame_;
+  const WeightConfig& w = config_.weights;
+  const double light = light_factor(brightness);
+  stats_ = FusionStats{};
+  stats_.brightness = brightness >= 0.0 ? brightness : -1.0;
+  stats_.light_factor = light;
+
+  const std::vector<int> match = associate(lidar, camera);
+  std::vector<char> camera_used(camera.size(), 0);
+  std::vector<FusedCone> out;
+  out.reserve(lidar.size() + camera.size());
+  for (std::size_t i = 0; i < lidar.size(); ++i) {
+    const LidarCone& l = lidar[i];
+    if (!finite(l)) continue;
+    const bool in_view =
+        projector_
+            .project(Eigen::Vector3d(l.xy.x(), l.xy.y(), config_.association.small_cone_centre_m))
+            .in_image;
+    stats_.lidar_in_view += in_view ? 1 : 0;
+    FusedCone f;
+    f.lidar_index = static_cast<int>(i);
+    f.track_id = l.track_id;
+    const int j = match[i];
+    if (j >= 0) {
+      camera_used[j] = 1;
+      const CameraCone c = corrected(camera[j]);
+      const double wl = lidar_weight(l);
+      const double wc = camera_weight(c, light);
+      const double total = wl + wc;
+      f.xy = total > 0.0 ? ((wl * l.xy + wc * c.xy) / total).eval() : l.xy;
+      f.covariance =
+          total > 0.0 ? mean_covariance(l.covariance, wl, c.covariance, wc) : l.covariance;
+      f.confidence = 1.0 - (1.0 - clamp01(l.confidence)) * (1.0 - clamp01(c.confidence));
+      f.camera_index = j;
+      f.source = Source::kBoth;
+      update_depth_correction(l, camera[j]);
+      vote(l, c, light);
+      f.class_id = class_of(l, c.class_id, f.colour_share);
+      ++stats_.matched;
+    } else {
+      f.xy = l.xy;
+      f.covariance = l.covariance;
+      // seen by the LiDAR where the camera looks, yet no box: less sure (out of view: as is)
+      f.confidence = clamp01(l.confidence) * (in_view ? w.lidar_only_confidence : 1.0);
+      f.source = Source::kLidarOnly;
+      f.class_id = class_of(l, -1, f.colour_share);
+      ++stats_.lidar_only;
+    }
+    out.push_back(f);
+  }
+  for (std::size_t j = 0; j < camera.size(); ++j) {
+    if (camera_used[j] || !finite(camera[j])) continue;
+    const CameraCone c = corrected(camera[j]);
+    FusedCone f;
+    f.xy = c.xy;
+    f.covariance = c.covariance;
+    f.class_id = (c.class_id >= 0 && c.class_id < kNumClasses) ? c.class_id : kUnknown;
+    f.confidence = clamp01(c.confidence) * w.camera_only_confidence;
+    f.colour_share = 1.0;
+    f.source = Source::kCameraOnly;
+    f.camera_index = static_cast<int>(j);
+    out.push_back(f);
+    ++stats_.camera_only;
+  }
+  stats_.depth_correction = depth_correction_;
+  forget_old_tracks();
+  return out;
+}
+
+}  // namespace fsai::fusion

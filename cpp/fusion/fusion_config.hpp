@@ -1,0 +1,74 @@
+#pragma once
+
+#include <array>
+
+namespace fsai::fusion {
+
+// Left camera intrinsics: pinhole K (pixel centres at integer coordinates) and Brown-Conrady
+// lens distortion (OpenCV's plumb-bob order k1, k2, p1, p2, k3; all zero for a rectified or
+// simulated image).
+struct CameraIntrinsics {
+  double fx = 0.0;
+  double fy = 0.0;
+  double cx = 0.0;
+  double cy = 0.0;
+  std::array<double, 5> distortion{};  // k1, k2, p1, p2, k3
+  int width_px = 0;
+  int height_px = 0;
+};
+
+// Association of LiDAR cones with camera cones (boxes with a depth each).
+struct AssociationConfig {
+  double box_margin_px = 4.0;  // added to each half of the box before normalising
+  double box_gate = 1.6;       // normalised offset from the box centre: 1 = at its edge
+  double depth_sigma_m = 0.3;  // depth agreement: sigma = a + b * lidar depth
+  double depth_sigma_per_m = 0.06;
+  double depth_gate_sigma = 3.0;  // |lidar depth - camera depth| / sigma above this: no match
+  double weight_pixel = 1.0;      // cost = w_px e^2 + w_depth (dz / sigma)^2 + w_conf (1 - cl cc)
+  double weight_depth = 0.5;
+  double weight_confidence = 0.5;
+  double small_cone_centre_m = 0.16;  // height of the projected point of a small / large cone
+  double large_cone_centre_m = 0.25;
+};
+
+// The weights of the two sensors for position and for colour votes.
+struct WeightConfig {
+  double lidar_weight = 1.0;  // w_lidar = lidar_weight c_lidar / (1 + (r / lidar_range)^2)
+  double lidar_range_m = 40.0;
+  double camera_weight = 1.0;  // w_cam = camera_weight c_cam light / (1 + (r / cam_range)^2)
+  double camera_range_m = 4.0;
+  // light = clamp((brightness - dark) / (bright - dark), min_light, 1); brightness is the mean
+  // luma (0..1) of the image, measured by image_brightness
+  double dark_brightness = 0.05;
+  double bright_brightness = 0.30;
+  double min_light = 0.15;
+  double lidar_only_confidence = 0.8;   // a LiDAR cone no box matched: confidence times this
+  double camera_only_confidence = 0.5;  // a box no LiDAR cone matched: confidence times this
+};
+
+// Online estimate of the camera's depth bias: lidar depth / camera depth of matched pairs.
+struct DepthCorrectionConfig {
+  bool enabled = true;
+  double gain = 0.05;        // per pair, on the log of the ratio
+  double min_depth_m = 2.0;  // pairs used: LiDAR depth within these
+  double max_depth_m = 20.0;
+  double max_ratio = 1.3;  // a pair whose ratio is further from 1 is an outlier (and the clamp)
+};
+
+// Per-track colour votes (LiDAR track ids), so that a cone keeps its colour frame to frame.
+struct ColourHistoryConfig {
+  double vote_range_m = 6.0;  // vote weight = c_cam light / (1 + (r / vote_range)^2)
+  double max_votes = 10.0;    // the total is rescaled to this when it grows past it
+  double min_votes = 0.3;     // a decided colour needs this much weight ...
+  double min_share = 0.6;     // ... and this share of it
+  int max_tracks = 4096;      // the oldest-seen tracks are forgotten beyond this
+};
+
+struct FusionConfig {
+  AssociationConfig association;
+  WeightConfig weights;
+  DepthCorrectionConfig depth_correction;
+  ColourHistoryConfig colour;
+};
+
+}  // namespace fsai::fusion

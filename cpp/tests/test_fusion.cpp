@@ -1,0 +1,293 @@
+// LiDAR-camera fusion: the assignment solver, the projection and the fusion's rules.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <vector>
+
+#include "fusion/assignment.hpp"
+#include "fusion/camera_projection.hpp"
+#include "fusion/cone_fusion.hpp"
+
+namespace fsai::fusion {
+namespace {
+
+// A 640 x 360 camera 1.0 m up at x = 0.5 m, looking straight ahead.
+CameraIntrinsics test_intrinsics() {
+  CameraIntrinsics k;
+  k.fx = k.fy = 224.0;
+  k.cx = 320.0;
+  k.cy = 179.0;
+  k.width_px = 640;
+  k.height_px = 360;
+  return k;
+}
+
+Eigen::Isometry3d test_mount() {
+  Eigen::Matrix3d r;  // rows: optical x = -base y, optical y = -base z, optical z = base x
+  r << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = r;
+  t.translation() = -r * Eigen::Vector3d(0.5, 0.0, 1.0);
+  return t;
+}
+
+// The camera cone a perfect detector and depth would give for a small cone at xy.
+CameraCone camera_cone(const CameraProjector& cam, const Eigen::Vector2d& xy, int cls,
+                       double depth_scale = 1.0) {
+  const Projection top = cam.project({xy.x(), xy.y(), 0.325});
+  const Projection bottom = cam.project({xy.x(), xy.y(), 0.0});
+  const double half_w = 0.5 * 0.228 * cam.intrinsics().fx / bottom.depth_m;
+  CameraCone c;
+  c.box << bottom.pixel.x() + 0.5 - half_w, top.pixel.y() + 0.5, bottom.pixel.x() + 0.5 + half_w,
+      bottom.pixel.y() + 0.5;
+  const Eigen::Vector2d origin = cam.origin_base().head<2>();
+  c.xy = origin + (xy - origin) / depth_scale;
+  c.depth_m = bottom.depth_m / depth_scale;
+  c.class_id = cls;
+  c.confidence = 0.9;
+  c.covariance = Eigen::Matrix2d::Identity() * 0.04;
+  return c;
+}
+
+LidarCone lidar_cone(double x, double y, int track_id = -1) {
+  LidarCone l;
+  l.xy = {x, y};
+  l.confidence = 0.9;
+  l.size_class = kSmall;
+  l.track_id = track_id;
+  l.covariance = Eigen::Matrix2d::Identity() * 0.0025;
+  return l;
+}
+
+double brute_force_cost(const Eigen::MatrixXd& c, std::vector<int>* best) {
+  std::vector<int> cols(c.cols());
+  std::iota(cols.begin(), cols.end(), 0);
+  double best_cost = std::numeric_limits<double>::infinity();
+  do {
+    double total = 0.0;
+    for (int i = 0; i < c.rows(); ++i) total += c(i, cols[i]);
+    if (total < best_cost) {
+      best_cost = total;
+      best->assign(cols.begin(), cols.begin() + c.rows());
+    }
+  } while (std::next_permutation(cols.begin(), cols.end()));
+  return best_cost;
+}
+
+TEST(Assignment, MatchesBruteForceOnRandomMatrices) {
+  std::srand(3);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int n = 1 + trial % 5;
+    const int m = n + trial % 3;
+    Eigen::MatrixXd c = Eigen::MatrixXd::Random(n, m).array() + 1.0;
+    std::vector<int> best;
+    const double expected = brute_force_cost(c, &best);
+    const std::vector<int> got = solve_assignment(c);
+    double total = 0.0;
+    for (int i = 0; i < n; ++i) {
+      ASSERT_GE(got[i], 0);
+      total += c(i, got[i]);
+    }
+    EXPECT_NEAR(total, expected, 1e-9) << "trial " << trial;
+  }
+}
+
+TEST(Assignment, MoreRowsThanColumnsAndForbiddenPairs) {
+  Eigen::MatrixXd c(3, 2);
+  const double no = std::numeric_limits<double>::infinity();
+  c << 1.0, no,  //
+      0.5, 0.2,  //
+      no, no;
+  const std::vector<int> got = solve_assignment(c);
+  EXPECT_EQ(got, (std::vector<int>{0, 1, -1}));
+}
+
+TEST(Assignment, ARowWithOnlyForbiddenPairsStaysUnassigned) {
+  Eigen::MatrixXd c(2, 2);
+  c << 1e9, 1e9, 0.3, 0.1;
+  EXPECT_EQ(solve_assignment(c), (std::vector<int>{-1, 1}));
+  EXPECT_TRUE(solve_assignment(Eigen::MatrixXd(0, 3)).empty());
+  EXPECT_EQ(solve_assignment(Eigen::MatrixXd(2, 0)), (std::vector<int>{-1, -1}));
+}
+
+TEST(Projection, PointAheadAtThePrincipalPointAndBehindNotInFront) {
+  const CameraProjector cam(test_intrinsics(), test_mount());
+  const Projection p = cam.project({10.5, 0.0, 1.0});
+  EXPECT_TRUE(p.in_image);
+  EXPECT_NEAR(p.pixel.x(), 320.0, 1e-9);
+  EXPECT_NEAR(p.pixel.y(), 179.0, 1e-9);
+  EXPECT_NEAR(p.depth_m, 10.0, 1e-12);
+  // 1 m left at 10 m: 22.4 px left of the centre; 1 m down: 22.4 px lower
+  const Projection q = cam.project({10.5, 1.0, 0.0});
+  EXPECT_NEAR(q.pixel.x(), 320.0 - 22.4, 1e-9);
+  EXPECT_NEAR(q.pixel.y(), 179.0 + 22.4, 1e-9);
+  EXPECT_FALSE(cam.project({0.0, 0.0, 1.0}).in_front);
+  EXPECT_FALSE(cam.project({10.5, 30.0, 1.0}).in_image);  // far off to the left
+  EXPECT_NEAR(cam.origin_base().x(), 0.5, 1e-12);
+  EXPECT_NEAR(cam.origin_base().z(), 1.0, 1e-12);
+}
+
+TEST(Projection, BrownConradyDistortionByHand) {
+  CameraIntrinsics k = test_intrinsics();
+  k.distortion = {0.1, 0.01, 0.001, 0.002, 0.0005};
+  const CameraProjector cam(k, test_mount());
+  const Eigen::Vector2d n(0.3, -0.2);
+  const double r2 = 0.13, radial = 1.0 + 0.1 * r2 + 0.01 * r2 * r2 + 0.0005 * r2 * r2 * r2;
+  const double x = 0.3 * radial + 2 * 0.001 * 0.3 * -0.2 + 0.002 * (r2 + 2 * 0.09);
+  const double y = -0.2 * radial + 0.001 * (r2 + 2 * 0.04) + 2 * 0.002 * 0.3 * -0.2;
+  const Eigen::Vector2d d = cam.distort(n);
+  EXPECT_NEAR(d.x(), x, 1e-15);
+  EXPECT_NEAR(d.y(), y, 1e-15);
+}
+
+TEST(Projection, BadIntrinsicsThrow) {
+  CameraIntrinsics k = test_intrinsics();
+  k.fx = 0.0;
+  EXPECT_THROW(CameraProjector(k, test_mount()), std::invalid_argument);
+  k = test_intrinsics();
+  k.width_px = 0;
+  EXPECT_THROW(CameraProjector(k, test_mount()), std::invalid_argument);
+}
+
+class FusionTest : public ::testing::Test {
+ protected:
+  FusionTest() : fusion(test_intrinsics(), test_mount()) {}
+  ConeFusion fusion;
+  const CameraProjector& cam() const { return fusion.projector(); }
+};
+
+TEST_F(FusionTest, CrossingBoxesAreMatchedByGeometryNotOrder) {
+  const std::vector<LidarCone> lidar = {lidar_cone(6.0, 1.5), lidar_cone(6.0, -1.5),
+                                        lidar_cone(12.0, 0.5)};
+  const std::vector<CameraCone> camera = {camera_cone(cam(), {12.0, 0.5}, kBlue),
+                                          camera_cone(cam(), {6.0, -1.5}, kYellow),
+                                          camera_cone(cam(), {6.0, 1.5}, kBlue)};
+  EXPECT_EQ(fusion.associate(lidar, camera), (std::vector<int>{2, 1, 0}));
+  const std::vector<FusedCone> fused = fusion.fuse(lidar, camera, -1.0);
+  ASSERT_EQ(fused.size(), 3u);
+  EXPECT_EQ(fused[0].class_id, kBlue);
+  EXPECT_EQ(fused[1].class_id, kYellow);
+  for (const FusedCone& f : fused) EXPECT_EQ(f.source, Source::kBoth);
+  EXPECT_EQ(fusion.stats().matched, 3);
+}
+
+TEST_F(FusionTest, AnOccludedConeBehindIsToldApartByDepth) {
+  // two cones on one ray from the camera: a box with the far cone's depth
+  const std::vector<LidarCone> lidar = {lidar_cone(5.5, 0.5), lidar_cone(10.5, 1.0)};
+  CameraCone far = camera_cone(cam(), {10.5, 1.0}, kYellow);
+  const std::vector<int> match = fusion.associate(lidar, {far});
+  EXPECT_EQ(match, (std::vector<int>{-1, 0}));
+}
+
+TEST_F(FusionTest, MissingBoxesLeaveLidarConesUnknownAndLessSure) {
+  const std::vector<LidarCone> lidar = {lidar_cone(8.0, 1.0), lidar_cone(0.0, 3.0)};
+  const std::vector<FusedCone> fused = fusion.fuse(lidar, {}, -1.0);
+  ASSERT_EQ(fused.size(), 2u);
+  EXPECT_EQ(fused[0].class_id, kUnknown);
+  EXPECT_EQ(fused[0].source, Source::kLidarOnly);
+  EXPECT_NEAR(fused[0].confidence, 0.9 * 0.8, 1e-12);  // in view: reduced
+  EXPECT_NEAR(fused[1].confidence, 0.9, 1e-12);        // beside the car, out of view: as is
+  EXPECT_EQ(fusion.stats().lidar_in_view, 1);
+}
+
+TEST_F(FusionTest, EmptyInputsAndCameraOnlyCones) {
+  EXPECT_TRUE(fusion.fuse({}, {}, 0.5).empty());
+  const std::vector<FusedCone> fused =
+      fusion.fuse({}, {camera_cone(cam(), {9.0, -1.0}, kYellow)}, -1.0);
+  ASSERT_EQ(fused.size(), 1u);
+  EXPECT_EQ(fused[0].source, Source::kCameraOnly);
+  EXPECT_EQ(fused[0].class_id, kYellow);
+  EXPECT_NEAR(fused[0].confidence, 0.9 * 0.5, 1e-12);
+  EXPECT_NEAR(fused[0].xy.x(), 9.0, 1e-9);
+}
+
+TEST_F(FusionTest, AMiscolouredBoxDoesNotFlipATracksColour) {
+  const std::vector<LidarCone> lidar = {lidar_cone(7.0, 1.5, 42)};
+  for (int frame = 0; frame < 5; ++frame) {
+    fusion.fuse(lidar, {camera_cone(cam(), {7.0, 1.5}, kBlue)}, -1.0);
+  }
+  const std::vector<FusedCone> fused =
+      fusion.fuse(lidar, {camera_cone(cam(), {7.0, 1.5}, kYellow)}, -1.0);
+  EXPECT_EQ(fused[0].class_id, kBlue);
+  EXPECT_GT(fused[0].colour_share, 0.6);
+  // out of the camera's view later on, the track keeps its colour
+  const std::vector<FusedCone> later = fusion.fuse({lidar_cone(0.0, 2.0, 42)}, {}, -1.0);
+  EXPECT_EQ(later[0].class_id, kBlue);
+  EXPECT_EQ(later[0].source, Source::kLidarOnly);
+}
+
+TEST_F(FusionTest, PositionIsTheWeightedMeanAndLidarLeadsAtRange) {
+  // the camera's depth 10 % short; fused lies between, nearer the LiDAR further away
+  fusion = ConeFusion(test_intrinsics(), test_mount(), [] {
+    FusionConfig c;
+    c.depth_correction.enabled = false;
+    return c;
+  }());
+  auto share_of_camera = [&](double x) {
+    const LidarCone l = lidar_cone(x, 0.0);
+    const CameraCone c = camera_cone(cam(), {x, 0.0}, kBlue, 1.1);
+    const FusedCone f = fusion.fuse({l}, {c}, -1.0).at(0);
+    EXPECT_EQ(f.source, Source::kBoth);
+    const double wl = fusion.lidar_weight(l), wc = fusion.camera_weight(c, 1.0);
+    EXPECT_NEAR(f.xy.x(), (wl * l.xy.x() + wc * c.xy.x()) / (wl + wc), 1e-12);
+    return (l.xy.x() - f.xy.x()) / (l.xy.x() - c.xy.x());
+  };
+  const double near = share_of_camera(4.0), far = share_of_camera(16.0);
+  EXPECT_GT(near, 0.2);
+  EXPECT_LT(far, 0.1);
+  EXPECT_LT(far, near);
+}
+
+TEST_F(FusionTest, LowLightLowersTheCameraWeight) {
+  CameraCone c = camera_cone(cam(), {5.0, 0.0}, kBlue);
+  EXPECT_DOUBLE_EQ(fusion.light_factor(-1.0), 1.0);
+  EXPECT_DOUBLE_EQ(fusion.light_factor(0.5), 1.0);
+  EXPECT_DOUBLE_EQ(fusion.light_factor(0.0), fusion.config().weights.min_light);
+  EXPECT_LT(fusion.camera_weight(c, fusion.light_factor(0.1)),
+            0.5 * fusion.camera_weight(c, fusion.light_factor(0.4)));
+}
+
+TEST_F(FusionTest, DepthCorrectionLearnsTheCamerasBias) {
+  // the camera reads every depth 10 % short
+  for (int frame = 0; frame < 60; ++frame) {
+    std::vector<LidarCone> lidar;
+    std::vector<CameraCone> camera;
+    for (double x : {5.0, 8.0, 11.0}) {
+      lidar.push_back(lidar_cone(x, 1.5));
+      camera.push_back(camera_cone(cam(), {x, 1.5}, kBlue, 1.0 / 0.9));
+    }
+    fusion.fuse(lidar, camera, -1.0);
+  }
+  EXPECT_NEAR(fusion.depth_correction(), 1.0 / 0.9, 0.01);
+  EXPECT_EQ(fusion.stats().matched, 3);
+}
+
+TEST_F(FusionTest, NonFiniteConesAreSkipped) {
+  LidarCone bad = lidar_cone(std::nan(""), 0.0);
+  CameraCone bad_box = camera_cone(cam(), {6.0, 0.0}, kBlue);
+  bad_box.box[0] = std::nan("");
+  const std::vector<FusedCone> fused = fusion.fuse({bad, lidar_cone(6.0, 0.0)}, {bad_box}, -1.0);
+  ASSERT_EQ(fused.size(), 1u);
+  EXPECT_EQ(fused[0].lidar_index, 1);
+  EXPECT_EQ(fused[0].source, Source::kLidarOnly);
+}
+
+TEST(Fusion, OrangeClassesFollowTheLidarSize) {
+  EXPECT_EQ(orange_by_size(kOrange, kLarge), kLargeOrange);
+  EXPECT_EQ(orange_by_size(kLargeOrange, kSmall), kOrange);
+  EXPECT_EQ(orange_by_size(kLargeOrange, kSizeUnknown), kLargeOrange);
+  EXPECT_EQ(orange_by_size(kBlue, kLarge), kBlue);
+}
+
+TEST(Fusion, ImageBrightnessIsTheMeanLuma) {
+  std::vector<std::uint8_t> image(8 * 8 * 3, 0);
+  for (std::size_t i = 0; i < image.size(); i += 3) image[i + 1] = 255;  // pure green
+  EXPECT_NEAR(image_brightness(image.data(), 8, 8, 8 * 3, 1), 0.587, 1e-9);
+  EXPECT_DOUBLE_EQ(image_brightness(nullptr, 8, 8, 24), 0.0);
+}
+
+}  // namespace
+}  // namespace fsai::fusion

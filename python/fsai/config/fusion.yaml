@@ -1,0 +1,41 @@
+# LiDAR-camera fusion (fsai.fusion): the C++ config of cpp/fusion/fusion_config.hpp. Every value
+# here is also the C++ default; a test keeps the two equal. Distances in m, pixels in px.
+
+association:  # each LiDAR cone to at most one camera cone (Hungarian), within the gates
+  box_margin_px: 4.0  # added to each half of a box before the offset is normalised
+  box_gate: 1.6  # normalised offset of the projected LiDAR cone from the box centre (1: its edge)
+  depth_sigma_m: 0.3  # depth agreement: sigma = a + b * LiDAR depth
+  depth_sigma_per_m: 0.06
+  depth_gate_sigma: 3.0  # |LiDAR depth - camera depth| / sigma above this: no match
+  weight_pixel: 1.0  # cost = w_px e^2 + w_depth (dz / sigma)^2 + w_conf (1 - c_lidar c_camera)
+  weight_depth: 0.5
+  weight_confidence: 0.5
+  small_cone_centre_m: 0.16  # the height of a small / large cone's projected point
+  large_cone_centre_m: 0.25
+
+weights:  # P = (P_cam w_cam + P_lidar w_lidar) / (w_cam + w_lidar), the covariance likewise
+  lidar_weight: 1.0  # w_lidar = lidar_weight c_lidar / (1 + (r / lidar_range_m)^2)
+  lidar_range_m: 40.0
+  camera_weight: 1.0  # w_cam = camera_weight c_cam light / (1 + (r / camera_range_m)^2)
+  camera_range_m: 4.0
+  # light = clamp((brightness - dark) / (bright - dark), min_light, 1), brightness = the image's
+  # mean luma (0..1) measured from the image itself
+  dark_brightness: 0.05
+  bright_brightness: 0.30
+  min_light: 0.15
+  lidar_only_confidence: 0.8  # a LiDAR cone in the camera's view that no box matched
+  camera_only_confidence: 0.5  # a box that no LiDAR cone matched
+
+depth_correction:  # the camera's depth bias, LiDAR depth / camera depth of matched pairs, online
+  enabled: true
+  gain: 0.05  # per pair, on the log of the ratio
+  min_depth_m: 2.0  # pairs used: LiDAR depth within these
+  max_depth_m: 20.0
+  max_ratio: 1.3  # a pair further from 1 is an outlier; also the correction's clamp
+
+colour:  # per-track colour votes (LiDAR track ids)
+  vote_range_m: 6.0  # a vote's weight = c_cam light / (1 + (r / vote_range_m)^2)
+  max_votes: 10.0  # the total is rescaled to this when it grows past it
+  min_votes: 0.3  # a decided colour needs this much weight ...
+  min_share: 0.6  # ... and this share of it
+  max_tracks: 4096  # the longest-unseen tracks are forgotten beyond this
