@@ -145,6 +145,7 @@ py::dict stats_to_dict(const fusion::FusionStats& s) {
   d["matched"] = s.matched;
   d["lidar_only"] = s.lidar_only;
   d["camera_only"] = s.camera_only;
+  d["camera_duplicates"] = s.camera_duplicates;
   d["brightness"] = s.brightness;
   d["light_factor"] = s.light_factor;
   d["depth_correction"] = s.depth_correction;
@@ -161,13 +162,15 @@ void define_configs(py::module_& m) {
   py::class_<AssociationConfig>(m, "AssociationConfig")
       .def(py::init<>()) FSAI_FIELD(AssociationConfig, box_margin_px)
           FSAI_FIELD(AssociationConfig, box_gate) FSAI_FIELD(AssociationConfig, depth_sigma_m)
-              FSAI_FIELD(AssociationConfig, depth_sigma_per_m)
-                  FSAI_FIELD(AssociationConfig, depth_gate_sigma)
-                      FSAI_FIELD(AssociationConfig, weight_pixel)
-                          FSAI_FIELD(AssociationConfig, weight_depth)
-                              FSAI_FIELD(AssociationConfig, weight_confidence)
-                                  FSAI_FIELD(AssociationConfig, small_cone_centre_m)
-                                      FSAI_FIELD(AssociationConfig, large_cone_centre_m);
+              FSAI_FIELD(AssociationConfig, depth_sigma_per_m) FSAI_FIELD(
+                  AssociationConfig, depth_gate_sigma) FSAI_FIELD(AssociationConfig, weight_pixel)
+                  FSAI_FIELD(AssociationConfig, weight_depth)
+                      FSAI_FIELD(AssociationConfig, weight_confidence)
+                          FSAI_FIELD(AssociationConfig, small_cone_centre_m)
+                              FSAI_FIELD(AssociationConfig, large_cone_centre_m)
+                                  FSAI_FIELD(AssociationConfig, duplicate_iou)
+                                      FSAI_FIELD(AssociationConfig, duplicate_radius_m)
+                                          FSAI_FIELD(AssociationConfig, large_cones_are_orange);
   py::class_<WeightConfig>(m, "WeightConfig")
       .def(py::init<>()) FSAI_FIELD(WeightConfig, lidar_weight)
           FSAI_FIELD(WeightConfig, lidar_range_m) FSAI_FIELD(WeightConfig, camera_weight)

@@ -24,6 +24,16 @@ bool finite(const CameraCone& c) {
 
 double clamp01(double x) { return std::clamp(x, 0.0, 1.0); }
 
+double box_iou(const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
+  const double w = std::min(a[2], b[2]) - std::max(a[0], b[0]);
+  const double h = std::min(a[3], b[3]) - std::max(a[1], b[1]);
+  if (w <= 0.0 || h <= 0.0) return 0.0;
+  const double inter = w * h;
+  const double area_a = (a[2] - a[0]) * (a[3] - a[1]);
+  const double area_b = (b[2] - b[0]) * (b[3] - b[1]);
+  return inter / std::max(area_a + area_b - inter, 1e-9);
+}
+
 // The covariance of the weighted mean of two independent estimates.
 Eigen::Matrix2d mean_covariance(const Eigen::Matrix2d& a, double wa, const Eigen::Matrix2d& b,
                                 double wb) {
@@ -157,7 +167,7 @@ void ConeFusion::vote(const LidarCone& l, const CameraCone& c, double light) {
   track.last_seen = frame_;
   const double r = l.xy.norm() / std::max(h.vote_range_m, 1e-6);
   const double weight = clamp01(c.confidence) * light / (1.0 + r * r);
-  const int cls = orange_by_size(c.class_id, l.size_class);
+  const int cls = consistent_class(c.class_id, l.size_class);
   if (cls < 0 || cls >= kNumClasses || !(weight > 0.0)) return;
   track.votes[cls] += weight;
   const double total = sum(track.votes);
@@ -182,9 +192,29 @@ int ConeFusion::class_of(const LidarCone& l, int camera_class, double& share) co
   }
   if (camera_class >= 0 && camera_class < kNumClasses) {
     share = 1.0;
-    return orange_by_size(camera_class, l.size_class);
+    return consistent_class(camera_class, l.size_class);
   }
+  if (config_.association.large_cones_are_orange && l.size_class == kLarge) return kLargeOrange;
   return kUnknown;
+}
+
+int ConeFusion::consistent_class(int class_id, int size_class) const {
+  if (config_.association.large_cones_are_orange && size_class == kLarge) return kLargeOrange;
+  return orange_by_size(class_id, size_class);
+}
+
+bool ConeFusion::duplicate(std::size_t j, const std::vector<CameraCone>& camera,
+                           const std::vector<char>& matched,
+                           const std::vector<LidarCone>& lidar) const {
+  const AssociationConfig& a = config_.association;
+  for (std::size_t k = 0; k < camera.size(); ++k) {
+    if (matched[k] && box_iou(camera[j].box, camera[k].box) >= a.duplicate_iou) return true;
+  }
+  const Eigen::Vector2d xy = corrected(camera[j]).xy;
+  for (const LidarCone& l : lidar) {
+    if (finite(l) && (l.xy - xy).norm() < a.duplicate_radius_m) return true;
+  }
+  return false;
 }
 
 void ConeFusion::forget_old_tracks() {
@@ -260,6 +290,10 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
   }
   for (std::size_t j = 0; j < camera.size(); ++j) {
     if (camera_used[j] || !finite(camera[j])) continue;
+    if (duplicate(j, camera, camera_used, lidar)) {
+      ++stats_.camera_duplicates;
+      continue;
+    }
     const CameraCone c = corrected(camera[j]);
     FusedCone f;
     f.xy = c.xy;

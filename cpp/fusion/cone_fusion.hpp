@@ -61,7 +61,8 @@ struct FusionStats {
   int matched = 0;
   int lidar_only = 0;
   int camera_only = 0;
-  double brightness = -1.0;  // the image's, or -1 when none was given
+  int camera_duplicates = 0;  // unmatched boxes dropped as second boxes of a matched cone
+  double brightness = -1.0;   // the image's, or -1 when none was given
   double light_factor = 1.0;
   double depth_correction = 1.0;
 };
@@ -113,6 +114,9 @@ class ConeFusion {
   void update_depth_correction(const LidarCone& l, const CameraCone& c);
   void vote(const LidarCone& l, const CameraCone& c, double light);
   int class_of(const LidarCone& l, int camera_class, double& share) const;
+  int consistent_class(int class_id, int size_class) const;
+  bool duplicate(std::size_t j, const std::vector<CameraCone>& camera,
+                 const std::vector<char>& matched, const std::vector<LidarCone>& lidar) const;
   void forget_old_tracks();
 
   FusionConfig config_;

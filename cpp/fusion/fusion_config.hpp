@@ -29,13 +29,23 @@ struct AssociationConfig {
   double weight_confidence = 0.5;
   double small_cone_centre_m = 0.16;  // height of the projected point of a small / large cone
   double large_cone_centre_m = 0.25;
+  // An unmatched box is the same cone as a matched one (the detector's class-aware NMS keeps
+  // a second box of another class on one cone) when it overlaps a matched box this much, or
+  // when its position is this close to a LiDAR cone: it is dropped, not a camera-only cone.
+  double duplicate_iou = 0.5;
+  double duplicate_radius_m = 0.5;
+  // FS rules: the only large cones are orange. A cone the LiDAR sizes as large is large orange
+  // whatever colour the box says (the detector confuses large orange with yellow).
+  bool large_cones_are_orange = true;
 };
 
 // The weights of the two sensors for position and for colour votes.
 struct WeightConfig {
   double lidar_weight = 1.0;  // w_lidar = lidar_weight c_lidar / (1 + (r / lidar_range)^2)
   double lidar_range_m = 40.0;
-  double camera_weight = 1.0;  // w_cam = camera_weight c_cam light / (1 + (r / cam_range)^2)
+  // w_cam = camera_weight c_cam light / (1 + (r / cam_range)^2): the camera's position error is
+  // 5-30 times the LiDAR's (python -m fsai.bench fusion), so it weighs little
+  double camera_weight = 0.05;
   double camera_range_m = 4.0;
   // light = clamp((brightness - dark) / (bright - dark), min_light, 1); brightness is the mean
   // luma (0..1) of the image, measured by image_brightness
@@ -59,7 +69,7 @@ struct DepthCorrectionConfig {
 struct ColourHistoryConfig {
   double vote_range_m = 6.0;  // vote weight = c_cam light / (1 + (r / vote_range)^2)
   double max_votes = 10.0;    // the total is rescaled to this when it grows past it
-  double min_votes = 0.3;     // a decided colour needs this much weight ...
+  double min_votes = 0.05;    // a decided colour needs this much weight ...
   double min_share = 0.6;     // ... and this share of it
   int max_tracks = 4096;      // the oldest-seen tracks are forgotten beyond this
 };

@@ -224,6 +224,7 @@ TEST_F(FusionTest, PositionIsTheWeightedMeanAndLidarLeadsAtRange) {
   fusion = ConeFusion(test_intrinsics(), test_mount(), [] {
     FusionConfig c;
     c.depth_correction.enabled = false;
+    c.weights.camera_weight = 1.0;
     return c;
   }());
   auto share_of_camera = [&](double x) {
@@ -273,6 +274,26 @@ TEST_F(FusionTest, NonFiniteConesAreSkipped) {
   ASSERT_EQ(fused.size(), 1u);
   EXPECT_EQ(fused[0].lidar_index, 1);
   EXPECT_EQ(fused[0].source, Source::kLidarOnly);
+}
+
+TEST_F(FusionTest, ASecondBoxOnAMatchedConeIsDroppedNotACameraOnlyCone) {
+  const CameraCone yellow = camera_cone(cam(), {7.0, -1.5}, kYellow);
+  CameraCone second = yellow;  // the same cone boxed again as large orange, a little larger
+  second.class_id = kLargeOrange;
+  second.box += Eigen::Vector4d(-1.0, -2.0, 1.0, 0.0);
+  const std::vector<FusedCone> fused = fusion.fuse({lidar_cone(7.0, -1.5)}, {yellow, second}, -1.0);
+  ASSERT_EQ(fused.size(), 1u);
+  EXPECT_EQ(fused[0].class_id, kYellow);
+  EXPECT_EQ(fusion.stats().camera_duplicates, 1);
+}
+
+TEST_F(FusionTest, ALargeLidarConeIsLargeOrangeWhateverTheBoxSays) {
+  LidarCone big = lidar_cone(9.0, 2.0, 5);
+  big.size_class = kLarge;
+  const std::vector<FusedCone> fused =
+      fusion.fuse({big}, {camera_cone(cam(), {9.0, 2.0}, kYellow)}, -1.0);
+  EXPECT_EQ(fused.at(0).class_id, kLargeOrange);
+  EXPECT_EQ(fusion.fuse({big}, {}, -1.0).at(0).class_id, kLargeOrange);
 }
 
 TEST(Fusion, OrangeClassesFollowTheLidarSize) {

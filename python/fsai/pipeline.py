@@ -6,6 +6,11 @@ the planner builds a local centre path from the tracked cones around the car and
 profile along it; the mission decides its phase, speed cap and stop; pure pursuit steers along
 the path (in base_link) and the speed controller turns the target speed into torque or brake.
 
+With a camera (``Pipeline(camera=...)``), each stereo pair goes through the camera stage
+(detector, stereo depth, per-cone depth) and the LiDAR-camera fusion, which gives the tracked
+LiDAR cones the camera's colours (kept per track id); the planner then sees blue and yellow
+cones instead of LiDAR-only unknown ones.
+
 A watchdog stops the car when it cannot go on: a sensor stale for longer than its limit, no path
 for longer than ``no_path_s``, the estimator not starting or giving non-finite values. It brakes
 to rest and keeps the reason in :attr:`Pipeline.fault`.
@@ -15,13 +20,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from fsai.control import PurePursuit, SpeedController, load_control_settings, path_to_base_link
 from fsai.estimation import StateEstimator, load_ekf_settings
 from fsai.frames import planar_transform
+from fsai.fusion import SOURCE_CAMERA, ConeFusion
 from fsai.mission import Mission, MissionDecision, MissionInput, Phase
 from fsai.msgs import (
     ConeArray,
@@ -32,7 +38,9 @@ from fsai.msgs import (
     TrackedConeArray,
     WheelSpeeds,
 )
+from fsai.perception.camera import CameraConeStage, CameraFrame
 from fsai.perception.lidar import SIZE_LARGE, ConeTracker, LidarConeDetector
+from fsai.perception.stereo import CameraModel
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
 from fsai.sim.vehicle import VehicleCommand
 
@@ -40,7 +48,8 @@ UNKNOWN_CLASS, BIG_ORANGE_CLASS, BLUE, YELLOW = 4, 3, 2, 1
 
 
 class Readings(Protocol):
-    """What the sensors delivered in one cycle (the simulator's SensorReadings has these)."""
+    """What the sensors delivered in one cycle (the simulator's SensorReadings has these; its
+    `stereo` list of captures, each with `.images`, is read where present)."""
 
     lidar: list[tuple[PointCloud, np.ndarray]]
     imu: list[ImuSample]
@@ -81,6 +90,11 @@ class PipelineConfig:
     side_lateral_m: tuple[float, float] = (0.7, 3.5)  # ... at this lateral distance from it
     side_votes_to_label: int = 3
     side_votes_max: int = 8
+    # With a camera: the stereo matcher's depth in the per-cone depth (False: ground position
+    # and box size only, half the stage's time); camera-only cones handed to the planner too.
+    camera_stereo: bool = True
+    camera_only_cones: bool = False
+    camera_stale_s: float = 0.5  # no stereo pair for longer than this is a fault
     # Pure pursuit's lookahead in curves: short enough that cutting the corner of a bend of
     # curvature k moves the car at most this far inside (L^2 k / 2).
     corner_cut_m: float = 0.35
@@ -105,6 +119,8 @@ class CycleInfo:
     decision: MissionDecision | None = None
     new_scan: bool = False
     cloud: PointCloud | None = None
+    camera: CameraFrame | None = None  # the last camera frame of the cycle
+    fused: np.ndarray | None = None  # its fused cones (FUSED_DTYPE, base_link)
 
 
 def path_ahead(path: np.ndarray, closed: bool, x: float, y: float, length_m: float) -> np.ndarray:
@@ -147,6 +163,9 @@ class Pipeline:
         The GNSS datum (lat, lon deg, alt m) odom is anchored at; None: the first fix.
     config
         The stack's own numbers.
+    camera
+        The left camera of a stereo pair: with it, the camera stage and the fusion run on each
+        pair (the readings' `stereo`); None: LiDAR only.
     """
 
     def __init__(
@@ -155,6 +174,7 @@ class Pipeline:
         start_yaw_rad: float = 0.0,
         datum: tuple[float, float, float] | None = None,
         config: PipelineConfig | None = None,
+        camera: CameraModel | None = None,
     ) -> None:
         self.mission = mission
         self.config = config or PipelineConfig()
@@ -172,7 +192,14 @@ class Pipeline:
         self.speed_controller = SpeedController(control)
         self.fault: str | None = None
         self.info = CycleInfo()
-        self._last = {name: 0.0 for name in self.config.stale_s}
+        self._stale_s = dict(self.config.stale_s)
+        self.camera_stage: CameraConeStage | None = None
+        self.fusion: ConeFusion | None = None
+        if camera is not None:
+            self.camera_stage = CameraConeStage(camera, use_stereo=self.config.camera_stereo)
+            self.fusion = ConeFusion(camera)
+            self._stale_s["camera"] = self.config.camera_stale_s
+        self._last = {name: 0.0 for name in self._stale_s}
         self._t = 0.0
         self._dt = 0.01
         self._path: CentrePath | None = None
@@ -184,6 +211,8 @@ class Pipeline:
         self._tracks: TrackedConeArray | None = None
         self._still_since: float | None = None
         self._sides: dict[int, int] = {}  # track id -> side votes (+ left, - right)
+        self._colours: dict[int, int] = {}  # track id -> the fusion's colour (not unknown)
+        self._camera_only = np.zeros((0, 3))  # odom x, y, class of the last camera-only cones
 
     # --- the cycle -------------------------------------------------------------------------
 
@@ -195,6 +224,9 @@ class Pipeline:
         self._estimate(readings)
         for cloud, _labels in readings.lidar:
             self._perceive(cloud)
+        if self.camera_stage is not None:
+            for capture in getattr(readings, "stereo", ()):
+                self._see(capture.images)
         info.tracks = self._tracks
         pose = self._pose
         info.pose = pose
@@ -234,6 +266,32 @@ class Pipeline:
         self._tracks = self.tracker.update(cones, planar_transform(p.x, p.y, p.yaw))
         self._plan(self._tracks, p)
 
+    def _see(self, images: Any) -> None:
+        """One stereo pair: the camera's cones, fused with the tracked LiDAR cones."""
+        assert self.camera_stage is not None and self.fusion is not None
+        self._last["camera"] = images.stamp
+        if self._pose is None:
+            return
+        p = self._pose
+        odom_T_base = planar_transform(p.x, p.y, p.yaw)
+        frame = self.camera_stage.process(images, odom_T_base)
+        self.info.camera = frame
+        if self._tracks is None:
+            return
+        tracks = self._tracks.tracks.copy()
+        c, s = math.cos(p.yaw), math.sin(p.yaw)
+        dx, dy = tracks["x_odom"] - p.x, tracks["y_odom"] - p.y
+        tracks["x"], tracks["y"] = c * dx + s * dy, -s * dx + c * dy  # base_link now
+        fused = self.fusion.fuse(tracks, frame.cones, image=frame.image)
+        self.info.fused = fused
+        for tid, cls in zip(fused["track_id"].tolist(), fused["class_id"].tolist(), strict=True):
+            if tid >= 0 and cls != UNKNOWN_CLASS:
+                self._colours[tid] = cls
+        only = fused[fused["source"] == SOURCE_CAMERA]
+        x = p.x + c * only["x"] - s * only["y"]
+        y = p.y + s * only["x"] + c * only["y"]
+        self._camera_only = np.column_stack([x, y, only["class_id"]]).astype(np.float64)
+
     def _plan(self, tracks: TrackedConeArray, p: Pose2D) -> None:
         """The local centre path from the tracked cones around the car, and its speeds."""
         cfg = self.config
@@ -250,7 +308,15 @@ class Pipeline:
         votes = np.array([self._sides.get(int(i), 0) for i in ids], dtype=np.int64)
         classes = np.where(votes >= cfg.side_votes_to_label, BLUE, classes)
         classes = np.where(votes <= -cfg.side_votes_to_label, YELLOW, classes)
-        path = plan_path(xy[near], classes[near], (p.x, p.y, p.yaw), cfg.path)
+        if self._colours:  # the camera's colours, where the fusion gave a track one
+            seen = np.array([self._colours.get(int(i), -1) for i in ids], dtype=np.int64)
+            classes = np.where(seen >= 0, seen, classes)
+        plan_xy, plan_classes = xy[near], classes[near]
+        if cfg.camera_only_cones and len(self._camera_only):
+            plan_xy = np.vstack([plan_xy, self._camera_only[:, :2]])
+            extra = self._camera_only[:, 2].astype(np.int64)
+            plan_classes = np.concatenate([plan_classes, extra])
+        path = plan_path(plan_xy, plan_classes, (p.x, p.y, p.yaw), cfg.path)
         if path is None or len(path.xy) < 2:
             return
         self._vote_sides(path, xy, ids, dist)
@@ -317,7 +383,7 @@ class Pipeline:
         if self.fault is not None:
             return
         cfg = self.config
-        for name, limit in cfg.stale_s.items():
+        for name, limit in self._stale_s.items():
             if self._t - self._last[name] > limit:
                 self.fault = f"{name} stale: nothing for {self._t - self._last[name]:.2f} s"
                 return

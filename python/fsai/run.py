@@ -21,6 +21,7 @@ from pathlib import Path
 
 from fsai.can_link import AS_LEAD_IN_S, GatedMission, SimCanLink, run_real_car
 from fsai.mission import DEFAULT_LAPS, MISSIONS, REFEREE_EVENT, MissionConfig, make_mission
+from fsai.perception.stereo import CameraModel
 from fsai.pipeline import Pipeline, PipelineConfig
 from fsai.sim.referee import RefereeConfig
 from fsai.sim.simulator import SimConfig, Simulator
@@ -29,6 +30,8 @@ from fsai.sim.vehicle import VehicleCommand
 from fsai.viz.mcap_log import McapLog
 from fsai.viz.plots import plot_speed, plot_trajectory
 from fsai.viz.report import RunRecord, build_report, write_report
+
+LIGHTINGS = ("noon", "low_sun", "dusk", "overcast")  # sensors.yaml's presets
 
 DEFAULT_TRACK = "eufs_small_track"
 DEFAULT_TRACKS = {"acceleration": "eufs_acceleration", "skidpad": "eufs_skidpad"}
@@ -46,6 +49,7 @@ class RunOptions:
     gui: bool = False
     sensors: tuple[str, ...] = ("lidar",)
     gnss: str = "rtk"
+    lighting: str = "noon"  # a lighting preset of sensors.yaml (the camera's images)
     max_time_s: float | None = None  # sim time limit; None: from the event
     dt_s: float = 0.01
     progress: bool = True
@@ -69,9 +73,11 @@ def parse_args(argv: list[str] | None = None) -> RunOptions:
     p.add_argument("--out", type=Path, default=None, help="run folder (default runs/...)")
     p.add_argument("--gui", action="store_true", help="the pybullet window")
     p.add_argument("--sensors", default="lidar",
-                   help="comma list of lidar, camera (camera: rendered, not used by the stack "
-                        "until fusion lands)")  # fmt: skip
+                   help="comma list of lidar, camera (camera: the detector, stereo depth and "
+                        "LiDAR-camera fusion give the LiDAR cones colours)")  # fmt: skip
     p.add_argument("--gnss", default="rtk", choices=("rtk", "standard"))
+    p.add_argument("--lighting", default="noon", choices=LIGHTINGS,
+                   help="the camera's lighting preset (sensors.yaml)")  # fmt: skip
     p.add_argument("--max-time", type=float, default=None, help="sim time limit (s)")
     p.add_argument("--max-speed", type=float, default=None, help="speed cap (m/s)")
     p.add_argument("--no-progress", action="store_true", help="no live progress line")
@@ -92,9 +98,10 @@ def parse_args(argv: list[str] | None = None) -> RunOptions:
     if a.no_sim and not a.can:
         p.error("--no-sim needs --can CHANNEL (the real car's bus)")
     return RunOptions(mission=a.mission, track=a.track, laps=a.laps, seed=a.seed, out=a.out,
-                      gui=a.gui, sensors=sensors, gnss=a.gnss, max_time_s=a.max_time,
-                      progress=not a.no_progress, max_speed_mps=a.max_speed, can=a.can,
-                      no_sim=a.no_sim, vcu_timeout_s=a.vcu_timeout)  # fmt: skip
+                      gui=a.gui, sensors=sensors, gnss=a.gnss, lighting=a.lighting,
+                      max_time_s=a.max_time, progress=not a.no_progress,
+                      max_speed_mps=a.max_speed, can=a.can, no_sim=a.no_sim,
+                      vcu_timeout_s=a.vcu_timeout)  # fmt: skip
 
 
 class Progress:
@@ -148,7 +155,7 @@ def run(opts: RunOptions) -> dict:
         mcfg.max_speed_mps = opts.max_speed_mps
     mission = make_mission(mission_name, mcfg)
     sim_cfg = SimConfig(lidar="lidar" in opts.sensors, camera="camera" in opts.sensors,
-                        gnss_preset=opts.gnss, gui=opts.gui)  # fmt: skip
+                        lighting=opts.lighting, gnss_preset=opts.gnss, gui=opts.gui)  # fmt: skip
     sim = Simulator(sim_cfg)
     record = RunRecord(mission=mission_name, track=track.name, seed=opts.seed, laps_target=laps)
     progress = Progress(opts.progress)
@@ -159,8 +166,9 @@ def run(opts: RunOptions) -> dict:
         # The referee judges the number of laps asked for.
         sim.reset(track, seed=opts.seed, event=event, referee=RefereeConfig(trackdrive_laps=laps))
         start = track.car_start
+        camera = CameraModel.from_stereo_camera(sim.camera) if sim.camera is not None else None
         pipeline = Pipeline(mission, start_yaw_rad=start.yaw, datum=sim_cfg.datum,
-                            config=opts.pipeline or PipelineConfig())  # fmt: skip
+                            config=opts.pipeline or PipelineConfig(), camera=camera)  # fmt: skip
         log.write_static(track, pipeline.detector.settings.base_T_lidar)
         limit = _time_limit(opts, laps)
         if opts.can:  # the commands and IMU/GNSS/wheels over CAN; the mission waits for GO

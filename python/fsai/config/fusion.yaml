@@ -12,11 +12,20 @@ association:  # each LiDAR cone to at most one camera cone (Hungarian), within t
   weight_confidence: 0.5
   small_cone_centre_m: 0.16  # the height of a small / large cone's projected point
   large_cone_centre_m: 0.25
+  # an unmatched box is a second box on a matched cone (the detector's NMS is per class) when
+  # it overlaps a matched box this much or lies this close to a LiDAR cone: dropped
+  duplicate_iou: 0.5
+  duplicate_radius_m: 0.5
+  # FS rules: the only large cones are orange; a cone the LiDAR sizes as large is large orange
+  # (the detector confuses large orange with yellow)
+  large_cones_are_orange: true
 
 weights:  # P = (P_cam w_cam + P_lidar w_lidar) / (w_cam + w_lidar), the covariance likewise
   lidar_weight: 1.0  # w_lidar = lidar_weight c_lidar / (1 + (r / lidar_range_m)^2)
   lidar_range_m: 40.0
-  camera_weight: 1.0  # w_cam = camera_weight c_cam light / (1 + (r / camera_range_m)^2)
+  # w_cam = camera_weight c_cam light / (1 + (r / camera_range_m)^2): the camera's position error
+  # is 5-30 times the LiDAR's (python -m fsai.bench fusion), so it weighs little
+  camera_weight: 0.05
   camera_range_m: 4.0
   # light = clamp((brightness - dark) / (bright - dark), min_light, 1), brightness = the image's
   # mean luma (0..1) measured from the image itself
@@ -36,6 +45,6 @@ depth_correction:  # the camera's depth bias, LiDAR depth / camera depth of matc
 colour:  # per-track colour votes (LiDAR track ids)
   vote_range_m: 6.0  # a vote's weight = c_cam light / (1 + (r / vote_range_m)^2)
   max_votes: 10.0  # the total is rescaled to this when it grows past it
-  min_votes: 0.3  # a decided colour needs this much weight ...
+  min_votes: 0.05  # a decided colour needs this much weight ...
   min_share: 0.6  # ... and this share of it
   max_tracks: 4096  # the longest-unseen tracks are forgotten beyond this
