@@ -3,7 +3,8 @@
     python -m fsai.bench [--json-dir DIR]          every stage, one STAGE.json each
     python -m fsai.bench lidar [--json FILE] [--scans N] [--repeat R] [--seed S]
     python -m fsai.bench lidar --dump-scans FILE   (scans for the C++ replay tool)
-    python -m fsai.bench ekf | sim | can | stereo | detector | fusion [--json FILE]   (see --help)
+    python -m fsai.bench ekf | sim | can | stereo | detector | fusion | slam [--json FILE]
+        (see --help; slam [--laps N] [--tracks A,B])
 
 Each stage is a module fsai.benchmarks.<stage> with `add_arguments(parser)` and
 `run_from_args(args) -> dict | None` (a flat result, or None when it only wrote files).
@@ -27,6 +28,7 @@ STAGES = {
     "stereo": "Stereo depth: C++ against opencv-python; depth of each detected cone",
     "detector": "Camera cone detector (YOLOv8, ONNX Runtime): mAP, class accuracy, latency",
     "fusion": "LiDAR-camera fusion: F1 and position error by range, colour accuracy, speed",
+    "slam": "Cone SLAM: map and localisation error over ten laps, update time",
 }
 
 
