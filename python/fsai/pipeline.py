@@ -11,6 +11,11 @@ With a camera (``Pipeline(camera=...)``), each stereo pair goes through the came
 LiDAR cones the camera's colours (kept per track id); the planner then sees blue and yellow
 cones instead of LiDAR-only unknown ones.
 
+Each scan's cones also feed the cone SLAM (fsai.slam), which maps the cones and keeps
+``map -> odom``. In a mission of several laps (trackdrive), once lap 1 is done and the map has
+closed its loop, the car drives the mapped track's minimum-curvature raceline
+(fsai.planning.raceline) at a faster speed profile instead of the local centre path.
+
 A watchdog stops the car when it cannot go on: a sensor stale for longer than its limit, no path
 for longer than ``no_path_s``, the estimator not starting or giving non-finite values. It brakes
 to rest and keeps the reason in :attr:`Pipeline.fault`.
@@ -42,7 +47,10 @@ from fsai.perception.camera import CameraConeStage, CameraFrame
 from fsai.perception.lidar import SIZE_LARGE, ConeTracker, LidarConeDetector
 from fsai.perception.stereo import CameraModel
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
+from fsai.planning.min_curvature import min_curvature_path
+from fsai.planning.raceline import RacelineConfig, lap_raceline
 from fsai.sim.vehicle import VehicleCommand
+from fsai.slam import ConeSlam
 
 UNKNOWN_CLASS, BIG_ORANGE_CLASS, BLUE, YELLOW = 4, 3, 2, 1
 
@@ -98,6 +106,19 @@ class PipelineConfig:
     # Pure pursuit's lookahead in curves: short enough that cutting the corner of a bend of
     # curvature k moves the car at most this far inside (L^2 k / 2).
     corner_cut_m: float = 0.35
+    # Where the centre path bends tighter than the car can steer (1 / 4.0 m kinematic, at 21
+    # deg), drive its minimum-curvature line within the track seen instead, this far from each
+    # boundary (half the car's 1.4 m width and a margin). None: never.
+    min_curvature_above_1pm: float | None = 0.3
+    min_curvature_margin_m: float = 1.1
+    # After lap 1 of a multi-lap mission: the mapped track's raceline and its speed profile
+    # (the tyres peak at 1.4 g, 13.7 m/s^2: 9.5 keeps 30 % in reserve; measured on
+    # eufs_small_track, 7 gave laps 2-10 1.19 times lap 1's speed, 9.5 1.33, both clean)
+    raceline: bool = True
+    raceline_config: RacelineConfig = field(default_factory=RacelineConfig)
+    raceline_profile: SpeedProfileConfig = field(
+        default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=9.5, max_speed_mps=17.0)
+    )
     path: PathConfig = field(default_factory=lambda: PathConfig(colour_weight=6.0))
     profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=5.0, max_speed_mps=10.0)
@@ -134,6 +155,17 @@ def path_ahead(path: np.ndarray, closed: bool, x: float, y: float, length_m: flo
     steps = np.hypot(*np.diff(path[idx], axis=0).T)
     m = int(np.searchsorted(np.cumsum(steps), length_m)) + 2
     return idx[:m]
+
+
+def one_loop(xy: np.ndarray) -> np.ndarray:
+    """The part of a driven line from its start round to the point nearest the start again
+    (after at least half its length): one closed loop, without the overlap."""
+    if len(xy) < 3:
+        return xy
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    later = np.flatnonzero(s >= 0.5 * s[-1])
+    end = later[int(np.argmin(np.hypot(*(xy[later] - xy[0]).T)))]
+    return xy[:end]
 
 
 def centre_path_of(xy: np.ndarray, closed: bool) -> CentrePath:
@@ -213,6 +245,10 @@ class Pipeline:
         self._sides: dict[int, int] = {}  # track id -> side votes (+ left, - right)
         self._colours: dict[int, int] = {}  # track id -> the fusion's colour (not unknown)
         self._camera_only = np.zeros((0, 3))  # odom x, y, class of the last camera-only cones
+        self.slam = ConeSlam()
+        self._lap1_map: list[np.ndarray] = []  # the car's poses in map during lap 1
+        self._raceline: tuple[CentrePath, np.ndarray] | None = None  # map frame, speeds
+        self._raceline_tried = False
 
     # --- the cycle -------------------------------------------------------------------------
 
@@ -264,7 +300,36 @@ class Pipeline:
             return
         p = self._pose
         self._tracks = self.tracker.update(cones, planar_transform(p.x, p.y, p.yaw))
+        self._map(cloud.stamp, cones, p)
         self._plan(self._tracks, p)
+
+    def _map(self, stamp: float, cones: ConeArray, p: Pose2D) -> None:
+        """The scan into the cone SLAM; lap 1's poses in map for the raceline."""
+        c = cones.cones
+        classes = np.where(c["size_class"] == SIZE_LARGE, BIG_ORANGE_CLASS, UNKNOWN_CLASS)
+        try:
+            self.slam.update(stamp, (p.x, p.y, p.yaw), cones.xy(), classes)
+        except ValueError:
+            return  # a bad pose or scan: SLAM skips it, the local planner goes on
+        if self.config.raceline and self.mission.target_laps() > 1:
+            if self.mission.laps_done() == 0 and self.mission.phase is Phase.DRIVE:
+                self._lap1_map.append(self.slam.pose_in_map((p.x, p.y, p.yaw))[:2].copy())
+            elif self.mission.laps_done() >= 1 and not self._raceline_tried:
+                self._build_raceline()
+
+    def _build_raceline(self) -> None:
+        """Lap 1 is done: close the map's loop and fit the raceline (once)."""
+        self._raceline_tried = True
+        self.slam.close_loop()
+        driven = one_loop(np.array(self._lap1_map).reshape(-1, 2))
+        marks = self.slam.landmarks()
+        cones = np.column_stack([marks["x"], marks["y"]]).astype(np.float64)
+        line = lap_raceline(driven, cones, self.config.raceline_config)
+        if line is None:
+            return
+        speeds = speed_profile(line, self.config.raceline_profile, v_start_mps=0.0,
+                               v_end_mps=None)  # fmt: skip
+        self._raceline = (line, speeds)
 
     def _see(self, images: Any) -> None:
         """One stereo pair: the camera's cones, fused with the tracked LiDAR cones."""
@@ -320,6 +385,9 @@ class Pipeline:
         if path is None or len(path.xy) < 2:
             return
         self._vote_sides(path, xy, ids, dist)
+        bend = cfg.min_curvature_above_1pm
+        if bend is not None and np.abs(path.curvature).max(initial=0.0) > bend:
+            path = min_curvature_path(path, cfg.min_curvature_margin_m, cfg.path.ds_m)
         speed = math.hypot(p.vx, p.vy)
         self._path, self._path_t = path, self._t
         self._speeds = speed_profile(path, self.config.profile, v_start_mps=speed,
@@ -442,7 +510,17 @@ class Pipeline:
         return VehicleCommand(u.axle_torque_nm, math.degrees(steer), u.brake_pct)
 
     def _use_reference(self, d: MissionDecision) -> None:
-        """A mission's reference path (skidpad) replaces the planner's while it is given."""
+        """A mission's reference path (skidpad) replaces the planner's while it is given; after
+        lap 1 of a multi-lap mission the raceline does (moved from map into odom)."""
+        if d.path_odom is None and self._raceline is not None:
+            line, speeds = self._raceline
+            odom_T_map = np.linalg.inv(self.slam.map_T_odom_matrix())
+            xy = line.xy @ odom_T_map[:2, :2].T + odom_T_map[:2, 3]
+            heading = line.heading + math.atan2(odom_T_map[1, 0], odom_T_map[0, 0])
+            self._ref = (CentrePath(xy, line.s, heading, line.curvature, line.width_left,
+                                    line.width_right, True), speeds)  # fmt: skip
+            self._path_t = self._t
+            return
         if d.path_odom is None:
             self._ref = None
             return

@@ -19,14 +19,18 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from fsai.can_link import AS_LEAD_IN_S, GatedMission, SimCanLink, run_real_car
 from fsai.mission import DEFAULT_LAPS, MISSIONS, REFEREE_EVENT, MissionConfig, make_mission
 from fsai.perception.stereo import CameraModel
 from fsai.pipeline import Pipeline, PipelineConfig
 from fsai.sim.referee import RefereeConfig
 from fsai.sim.simulator import SimConfig, Simulator
+from fsai.sim.track import Track
 from fsai.sim.track_io import builtin_tracks, load_track
 from fsai.sim.vehicle import VehicleCommand
+from fsai.slam.evaluation import map_error
 from fsai.viz.mcap_log import McapLog
 from fsai.viz.plots import plot_speed, plot_trajectory
 from fsai.viz.report import RunRecord, build_report, write_report
@@ -223,6 +227,7 @@ def run(opts: RunOptions) -> dict:
         record.problems = pipeline.estimator.problems()
         record.can = link.report() if link is not None else None
         report = build_report(record, sim.referee_state)
+        report.update(map_report(pipeline, track))
     finally:
         if link is not None:
             link.close()
@@ -233,6 +238,21 @@ def run(opts: RunOptions) -> dict:
     write_report(report, out)
     report["out"] = str(out)
     return report
+
+
+def map_report(pipeline: Pipeline, track: Track) -> dict:
+    """The cone map's error against the true cones (after a rigid alignment), and its size."""
+    marks = pipeline.slam.landmarks()
+    true_xy = np.array([(c.x, c.y) for c in track.cones], dtype=np.float64).reshape(-1, 2)
+    out = {"map_cones": len(marks), "map_loop_closed": bool(pipeline.slam.loop_closed)}
+    if len(marks) < 2 or len(true_xy) < 2:
+        return {**out, "map_rmse_m": None}
+    xy = np.column_stack([marks["x"], marks["y"]]).astype(np.float64)
+    classes = np.asarray(marks["class_id"])
+    true_class = np.full(len(true_xy), 4)
+    err = map_error(xy, classes, true_xy, true_class, np.zeros(3))
+    return {**out, "map_rmse_m": err.rmse_m, "map_matched": err.matched,
+            "map_spurious": err.spurious}  # fmt: skip
 
 
 def summary(report: dict) -> str:
@@ -246,7 +266,8 @@ def summary(report: dict) -> str:
         f"(cones hit {report['cones_hit']}, off course {report['off_course']})",
         f"  speed mean {report['mean_speed_mps']:.2f} m/s, max {report['max_speed_mps']:.2f} m/s,"
         f" max lateral acc {report['max_lat_acc_mps2']:.2f} m/s^2",
-        f"  localisation RMSE {report['loc_rmse_m']:.3f} m",
+        f"  localisation RMSE {report['loc_rmse_m']:.3f} m; cone map {report['map_cones']} cones"
+        + (f", RMSE {report['map_rmse_m']:.3f} m" if report.get("map_rmse_m") is not None else ""),
         f"  sim {report['sim_time_s']:.1f} s in {report['wall_time_s']:.1f} s wall "
         f"(RTF {report['rtf']:.2f})",
     ]

@@ -38,7 +38,9 @@ class MissionConfig:
 
     laps: int = 1
     start_delay_s: float = 1.0  # after the go signal: the stack settles, the tracker confirms
-    max_speed_mps: float = 12.0  # the cap on the speed profile while driving
+    # the cap on the speed profile while driving (the 5 kW car tops out at 19 m/s; the local
+    # planner and the raceline have their own, lower limits)
+    max_speed_mps: float = 17.0
     stop_after_m: float = 15.0  # the controlled stop: at rest this far after the last line
     standstill_mps: float = 0.05  # below this the car is at rest
     standstill_hold_s: float = 0.5  # ... for this long

@@ -1,0 +1,90 @@
+"""The raceline of a mapped track: after lap 1, the minimum-curvature line within the mapped
+cones, found from the line the car drove and the cones on either side of it.
+
+The driven lap (the car's poses in the map frame, from the start line round to it again) is
+resampled and smoothed into a closed reference line. Each mapped cone is put on the side of
+the line it lies on, at the reference sample nearest to it; each side's boundary is the
+lateral offset of its cones, interpolated along the line between them (so a cone of a
+neighbouring stretch of track, nearer its own stretch's samples, never narrows this one). The
+minimum-curvature QP (fsai.planning.min_curvature) then moves the line within those widths less
+a margin. Colours are not needed: the side comes from the driven line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from fsai.planning.min_curvature import min_curvature_path
+from fsai.planning.path import CentrePath
+from fsai.planning.smoothing import drop_close_knots, smooth
+
+
+@dataclass(frozen=True)
+class RacelineConfig:
+    """Settings of :func:`lap_raceline` (m)."""
+
+    ds_m: float = 0.5  # sample spacing of the reference and the raceline
+    knot_spacing_m: float = 1.0  # the driven line's poses thinned to this before the fit
+    smoothing_m: float = 0.1  # RMS distance the reference may leave the driven line
+    max_lateral_m: float = 4.0  # a cone further from the line than this bounds nothing
+    margin_m: float = 1.2  # kept from each boundary: half the car's width (0.7) and 0.5
+    default_width_m: float = 1.5  # a side with no cone at all: this wide
+
+
+def _reference(driven_xy: np.ndarray, config: RacelineConfig) -> CentrePath | None:
+    knots = drop_close_knots(driven_xy, config.knot_spacing_m, closed=True)
+    fit = smooth(knots, config.ds_m, config.smoothing_m, closed=True)
+    if fit is None:
+        return None
+    xy, s, heading, curvature = fit
+    zeros = np.zeros(len(xy))
+    return CentrePath(xy, s, heading, curvature, zeros, zeros, True)
+
+
+def _side_widths(ref: CentrePath, cones_xy: np.ndarray, config: RacelineConfig) -> tuple:
+    """Left and right widths (m) at each reference sample from the cones' lateral offsets."""
+    n = len(ref.xy)
+    nearest = cKDTree(ref.xy).query(cones_xy)[1]
+    normal = np.column_stack([-np.sin(ref.heading), np.cos(ref.heading)])
+    lateral = np.einsum("ij,ij->i", cones_xy - ref.xy[nearest], normal[nearest])
+    widths = []
+    for side in (1.0, -1.0):
+        keep = (side * lateral > 0.0) & (np.abs(lateral) <= config.max_lateral_m)
+        if not keep.any():
+            widths.append(np.full(n, config.default_width_m))
+            continue
+        at, off = nearest[keep], np.abs(lateral[keep])
+        order = np.argsort(at)
+        at, off = at[order], off[order]
+        # the narrowest cone where several share a sample; then interpolate round the loop
+        uniq, first = np.unique(at, return_index=True)
+        off = np.minimum.reduceat(off, first)
+        s = ref.s[uniq]
+        length = ref.length_m
+        s_wrap = np.concatenate([s - length, s, s + length])
+        off_wrap = np.concatenate([off, off, off])
+        widths.append(np.interp(ref.s, s_wrap, off_wrap))
+    return widths[0], widths[1]
+
+
+def lap_raceline(
+    driven_xy: np.ndarray, cones_xy: np.ndarray, config: RacelineConfig | None = None
+) -> CentrePath | None:
+    """The minimum-curvature raceline (a closed CentrePath with its widths) of one driven lap
+    and the mapped cones, both in the map frame; None when the lap is too short to fit."""
+    config = config or RacelineConfig()
+    driven_xy = np.asarray(driven_xy, dtype=np.float64)
+    cones_xy = np.asarray(cones_xy, dtype=np.float64).reshape(-1, 2)
+    driven_xy = driven_xy[np.all(np.isfinite(driven_xy), axis=1)]
+    cones_xy = cones_xy[np.all(np.isfinite(cones_xy), axis=1)]
+    if len(driven_xy) < 8 or len(cones_xy) < 4:
+        return None
+    ref = _reference(driven_xy, config)
+    if ref is None or len(ref.xy) < 8:
+        return None
+    left, right = _side_widths(ref, cones_xy, config)
+    ref = CentrePath(ref.xy, ref.s, ref.heading, ref.curvature, left, right, True)
+    return min_curvature_path(ref, config.margin_m, config.ds_m)
