@@ -37,7 +37,7 @@ def can_autocross(tmp_path_factory):
         mp.setattr(Simulator, "step", counted_sim)
         mp.setattr(CanSimBridge, "step", counted_bridge)
         report = run(RunOptions(mission="autocross", track="eufs_small_track", out=out,
-                                progress=False, can="virtual"))  # fmt: skip
+                                progress=False, can="virtual", sensors=("lidar",)))  # fmt: skip
     return out, report, calls
 
 

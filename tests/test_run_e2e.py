@@ -90,6 +90,7 @@ def test_the_same_seed_gives_the_same_run(tmp_path):
                 out=tmp_path / name,
                 progress=False,
                 max_time_s=12.0,
+                sensors=("lidar",),
             )
         )
         for name in ("a", "b")

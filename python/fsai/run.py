@@ -51,7 +51,7 @@ class RunOptions:
     seed: int = 0
     out: Path | None = None  # the run folder; None: runs/<mission>-<track>-<seed>
     gui: bool = False
-    sensors: tuple[str, ...] = ("lidar",)
+    sensors: tuple[str, ...] = ("lidar", "camera")
     gnss: str = "rtk"
     lighting: str = "noon"  # a lighting preset of sensors.yaml (the camera's images)
     max_time_s: float | None = None  # sim time limit; None: from the event
@@ -76,7 +76,7 @@ def parse_args(argv: list[str] | None = None) -> RunOptions:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=None, help="run folder (default runs/...)")
     p.add_argument("--gui", action="store_true", help="the pybullet window")
-    p.add_argument("--sensors", default="lidar",
+    p.add_argument("--sensors", default="lidar,camera",
                    help="comma list of lidar, camera (camera: the detector, stereo depth and "
                         "LiDAR-camera fusion give the LiDAR cones colours)")  # fmt: skip
     p.add_argument("--gnss", default="rtk", choices=("rtk", "standard"))
