@@ -108,40 +108,52 @@ CameraCone ConeFusion::corrected(const CameraCone& c) const {
   return out;
 }
 
-double ConeFusion::pair_cost(const LidarCone& l, const CameraCone& c) const {
+ConeFusion::LidarView ConeFusion::view_of(const LidarCone& l) const {
   const AssociationConfig& a = config_.association;
   const double centre_z = l.size_class == kLarge ? a.large_cone_centre_m : a.small_cone_centre_m;
-  const Projection p = projector_.project(Eigen::Vector3d(l.xy.x(), l.xy.y(), centre_z));
-  if (!p.in_front) return kForbidden;
+  LidarView v;
+  v.centre = projector_.project(Eigen::Vector3d(l.xy.x(), l.xy.y(), centre_z));
+  v.ground_depth_m = projector_.depth_of(Eigen::Vector3d(l.xy.x(), l.xy.y(), 0.0));
+  v.confidence = clamp01(l.confidence);
+  v.usable = finite(l) && v.centre.in_front;
+  return v;
+}
+
+double ConeFusion::pair_cost(const LidarView& l, const CameraCone& c) const {
+  const AssociationConfig& a = config_.association;
   // box edges to the intrinsics' pixel centres: pixel i spans [i, i + 1), its centre is i
   const double bu = 0.5 * (c.box[0] + c.box[2]) - 0.5;
   const double bv = 0.5 * (c.box[1] + c.box[3]) - 0.5;
   const double hw = 0.5 * std::abs(c.box[2] - c.box[0]) + a.box_margin_px;
   const double hh = 0.5 * std::abs(c.box[3] - c.box[1]) + a.box_margin_px;
-  const double e = std::hypot((p.pixel.x() - bu) / hw, (p.pixel.y() - bv) / hh);
+  const Eigen::Vector2d& px = l.centre.pixel;
+  const double e = std::hypot((px.x() - bu) / hw, (px.y() - bv) / hh);
   if (!(e <= a.box_gate)) return kForbidden;
   double dz2 = 0.0;
   if (std::isfinite(c.depth_m)) {
-    const double z_lidar = projector_.depth_of(Eigen::Vector3d(l.xy.x(), l.xy.y(), 0.0));
-    const double sigma = a.depth_sigma_m + a.depth_sigma_per_m * std::max(z_lidar, 0.0);
-    const double dz = std::abs(z_lidar - c.depth_m) / sigma;
+    const double sigma = a.depth_sigma_m + a.depth_sigma_per_m * std::max(l.ground_depth_m, 0.0);
+    const double dz = std::abs(l.ground_depth_m - c.depth_m) / sigma;
     if (dz > a.depth_gate_sigma) return kForbidden;
     dz2 = dz * dz;
   }
-  const double agreement = 1.0 - clamp01(l.confidence) * clamp01(c.confidence);
+  const double agreement = 1.0 - l.confidence * clamp01(c.confidence);
   return a.weight_pixel * e * e + a.weight_depth * dz2 + a.weight_confidence * agreement;
 }
 
 std::vector<int> ConeFusion::associate(const std::vector<LidarCone>& lidar,
                                        const std::vector<CameraCone>& camera) const {
-  Eigen::MatrixXd cost(lidar.size(), camera.size());
+  // each cone projected once, each box's depth corrected once: the pairs only compare them
+  std::vector<LidarView> views;
+  views.reserve(lidar.size());
+  for (const LidarCone& l : lidar) views.push_back(view_of(l));
   std::vector<CameraCone> fixed;
   fixed.reserve(camera.size());
   for (const CameraCone& c : camera) fixed.push_back(corrected(c));
+  Eigen::MatrixXd cost(lidar.size(), camera.size());
   for (std::size_t i = 0; i < lidar.size(); ++i) {
     for (std::size_t j = 0; j < camera.size(); ++j) {
-      const bool ok = finite(lidar[i]) && finite(camera[j]);
-      cost(i, j) = ok ? pair_cost(lidar[i], fixed[j]) : kForbidden;
+      const bool ok = views[i].usable && finite(camera[j]);
+      cost(i, j) = ok ? pair_cost(views[i], fixed[j]) : kForbidden;
     }
   }
   return solve_assignment(cost, kForbidden);

@@ -109,7 +109,16 @@ class ConeFusion {
     std::uint64_t last_seen = 0;
   };
 
-  double pair_cost(const LidarCone& l, const CameraCone& c) const;
+  // A LiDAR cone as the camera sees it, computed once per cone and frame.
+  struct LidarView {
+    Projection centre;            // the cone's centre in the image
+    double ground_depth_m = 0.0;  // the optical z of its base centre
+    double confidence = 0.0;
+    bool usable = false;  // finite and in front of the camera
+  };
+
+  LidarView view_of(const LidarCone& l) const;
+  double pair_cost(const LidarView& l, const CameraCone& c) const;
   CameraCone corrected(const CameraCone& c) const;
   void update_depth_correction(const LidarCone& l, const CameraCone& c);
   void vote(const LidarCone& l, const CameraCone& c, double light);
