@@ -106,10 +106,12 @@ class PipelineConfig:
     # Pure pursuit's lookahead in curves: short enough that cutting the corner of a bend of
     # curvature k moves the car at most this far inside (L^2 k / 2).
     corner_cut_m: float = 0.35
-    # Where the centre path bends tighter than the car can steer (1 / 4.0 m kinematic, at 21
-    # deg), drive its minimum-curvature line within the track seen instead, this far from each
-    # boundary (half the car's 1.4 m width and a margin). None: never.
-    min_curvature_above_1pm: float | None = 0.3
+    # Where the centre path bends much tighter than the car can steer (1 / 4.0 m kinematic, at
+    # 21 deg), drive its minimum-curvature line within the track seen instead, this far from
+    # each boundary (half the car's 1.4 m width and a margin). None: never. Measured: from 0.3
+    # (1 / 3.3 m) the re-optimised local line also moves in milder S-bends and the car clipped
+    # a cone on eufs_b_shape; at 0.45 it acts only in hairpins (eufs_hairpin clean).
+    min_curvature_above_1pm: float | None = 0.45
     min_curvature_margin_m: float = 1.1
     # After lap 1 of a multi-lap mission: the mapped track's raceline and its speed profile
     # (the tyres peak at 1.4 g, 13.7 m/s^2: 9.5 keeps 30 % in reserve; measured on
