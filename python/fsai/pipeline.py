@@ -117,6 +117,7 @@ class PipelineConfig:
     # (the tyres peak at 1.4 g, 13.7 m/s^2: 9.5 keeps 30 % in reserve; measured on
     # eufs_small_track, 7 gave laps 2-10 1.19 times lap 1's speed, 9.5 1.33, both clean)
     raceline: bool = True
+    raceline_skip_start_m: float = 10.0  # lap 1's line is recorded from this far off the grid
     raceline_config: RacelineConfig = field(default_factory=RacelineConfig)
     raceline_profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=9.5, max_speed_mps=17.0)
@@ -249,6 +250,7 @@ class Pipeline:
         self._camera_only = np.zeros((0, 3))  # odom x, y, class of the last camera-only cones
         self.slam = ConeSlam()
         self._lap1_map: list[np.ndarray] = []  # the car's poses in map during lap 1
+        self._lap1_from: np.ndarray | None = None  # the first DRIVE pose (odom x, y)
         self._raceline: tuple[CentrePath, np.ndarray] | None = None  # map frame, speeds
         self._raceline_tried = False
 
@@ -315,7 +317,13 @@ class Pipeline:
             return  # a bad pose or scan: SLAM skips it, the local planner goes on
         if self.config.raceline and self.mission.target_laps() > 1:
             if self.mission.laps_done() == 0 and self.mission.phase is Phase.DRIVE:
-                self._lap1_map.append(self.slam.pose_in_map((p.x, p.y, p.yaw))[:2].copy())
+                here = np.array([p.x, p.y])
+                if self._lap1_from is None:
+                    self._lap1_from = here
+                # not the launch from the grid: the loop then joins two lines at speed
+                away = np.hypot(*(here - self._lap1_from)) >= self.config.raceline_skip_start_m
+                if self._lap1_map or away:
+                    self._lap1_map.append(self.slam.pose_in_map((p.x, p.y, p.yaw))[:2].copy())
             elif self.mission.laps_done() >= 1 and not self._raceline_tried:
                 self._build_raceline()
 

@@ -30,7 +30,7 @@ class RacelineConfig:
     knot_spacing_m: float = 1.0  # the driven line's poses thinned to this before the fit
     smoothing_m: float = 0.1  # RMS distance the reference may leave the driven line
     max_lateral_m: float = 4.0  # a cone further from the line than this bounds nothing
-    margin_m: float = 1.2  # kept from each boundary: half the car's width (0.7) and 0.5
+    margin_m: float = 1.5  # kept from each boundary: half the car's width (0.7) and 0.8
     default_width_m: float = 1.5  # a side with no cone at all: this wide
 
 
