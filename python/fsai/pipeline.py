@@ -108,9 +108,9 @@ class PipelineConfig:
     corner_cut_m: float = 0.35
     # Where the centre path bends much tighter than the car can steer (1 / 4.0 m kinematic, at
     # 21 deg), drive its minimum-curvature line within the track seen instead, this far from
-    # each boundary (half the car's 1.4 m width and a margin). None: never. Measured: from 0.3
-    # (1 / 3.3 m) the re-optimised local line also moves in milder S-bends and the car clipped
-    # a cone on eufs_b_shape; at 0.45 it acts only in hairpins (eufs_hairpin clean).
+    # each boundary (half the car's 1.4 m width and a margin); with the camera only. None:
+    # never. Measured: from 0.3 (1 / 3.3 m) the re-optimised local line also moves in milder
+    # S-bends and the car clipped a cone on eufs_b_shape; at 0.45 it acts only in hairpins.
     min_curvature_above_1pm: float | None = 0.45
     min_curvature_margin_m: float = 1.1
     # After lap 1 of a multi-lap mission: the mapped track's raceline and its speed profile
@@ -395,7 +395,9 @@ class Pipeline:
         if path is None or len(path.xy) < 2:
             return
         self._vote_sides(path, xy, ids, dist)
-        bend = cfg.min_curvature_above_1pm
+        # only with the camera's colours: without them the widths seen at a fold may belong to
+        # the neighbouring stretch (LiDAR only, fssim_fsg went off course with it)
+        bend = cfg.min_curvature_above_1pm if self.camera_stage is not None else None
         if bend is not None and np.abs(path.curvature).max(initial=0.0) > bend:
             path = min_curvature_path(path, cfg.min_curvature_margin_m, cfg.path.ds_m)
         speed = math.hypot(p.vx, p.vy)

@@ -32,6 +32,10 @@ class RacelineConfig:
     max_lateral_m: float = 4.0  # a cone further from the line than this bounds nothing
     margin_m: float = 1.5  # kept from each boundary: half the car's width (0.7) and 0.8
     default_width_m: float = 1.5  # a side with no cone at all: this wide
+    # A side is never wider than this: where a stretch's cones are missing from the map, or
+    # the line ran off the centre, the line must not move towards a neighbouring stretch
+    # (FS tracks are at least 3 m wide; fssim_fsg's laps went off course without the cap)
+    max_width_m: float = 2.5
 
 
 def _reference(driven_xy: np.ndarray, config: RacelineConfig) -> CentrePath | None:
@@ -66,7 +70,7 @@ def _side_widths(ref: CentrePath, cones_xy: np.ndarray, config: RacelineConfig) 
         length = ref.length_m
         s_wrap = np.concatenate([s - length, s, s + length])
         off_wrap = np.concatenate([off, off, off])
-        widths.append(np.interp(ref.s, s_wrap, off_wrap))
+        widths.append(np.minimum(np.interp(ref.s, s_wrap, off_wrap), config.max_width_m))
     return widths[0], widths[1]
 
 
