@@ -26,22 +26,14 @@ from fsai.fusion import (
     load_fusion_config,
 )
 from fsai.perception.cone_depth import ConeDepthEstimator, load_cone_depth_config
+from fsai.perception.detector import DETECTION_DTYPE
 from fsai.perception.stereo import CameraModel
 from fsai.sim.sensor_config import CameraConfig, Mount
 
 FX, CX, CY = 224.0, 320.0, 179.0
 K = np.array([[FX, 0.0, CX], [0.0, FX, CY], [0.0, 0.0, 1.0]])
 CAM = (0.7, 0.06, 1.2)  # camera_left in base_link
-BOX_DTYPE = np.dtype(
-    [
-        ("x1", "f4"),
-        ("y1", "f4"),
-        ("x2", "f4"),
-        ("y2", "f4"),
-        ("confidence", "f4"),
-        ("class_id", "i4"),
-    ]
-)  # fmt: skip  (fsai.perception.detector.DETECTION_DTYPE)
+BOX_DTYPE = DETECTION_DTYPE
 BLUE, YELLOW, UNKNOWN = 2, 1, 4
 
 
