@@ -140,17 +140,26 @@ double ConeFusion::pair_cost(const LidarView& l, const CameraCone& c) const {
   return a.weight_pixel * e * e + a.weight_depth * dz2 + a.weight_confidence * agreement;
 }
 
-std::vector<int> ConeFusion::associate(const std::vector<LidarCone>& lidar,
-                                       const std::vector<CameraCone>& camera) const {
-  // each cone projected once, each box's depth corrected once: the pairs only compare them
+std::vector<ConeFusion::LidarView> ConeFusion::views_of(const std::vector<LidarCone>& lidar) const {
   std::vector<LidarView> views;
   views.reserve(lidar.size());
   for (const LidarCone& l : lidar) views.push_back(view_of(l));
+  return views;
+}
+
+std::vector<int> ConeFusion::associate(const std::vector<LidarCone>& lidar,
+                                       const std::vector<CameraCone>& camera) const {
+  return match(views_of(lidar), camera);
+}
+
+std::vector<int> ConeFusion::match(const std::vector<LidarView>& views,
+                                   const std::vector<CameraCone>& camera) const {
+  // each cone projected once (its view), each box's depth corrected once: pairs only compare
   std::vector<CameraCone> fixed;
   fixed.reserve(camera.size());
   for (const CameraCone& c : camera) fixed.push_back(corrected(c));
-  Eigen::MatrixXd cost(lidar.size(), camera.size());
-  for (std::size_t i = 0; i < lidar.size(); ++i) {
+  Eigen::MatrixXd cost(views.size(), camera.size());
+  for (std::size_t i = 0; i < views.size(); ++i) {
     for (std::size_t j = 0; j < camera.size(); ++j) {
       const bool ok = views[i].usable && finite(camera[j]);
       cost(i, j) = ok ? pair_cost(views[i], fixed[j]) : kForbidden;
@@ -257,22 +266,20 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
   stats_.brightness = brightness >= 0.0 ? brightness : -1.0;
   stats_.light_factor = light;
 
-  const std::vector<int> match = associate(lidar, camera);
+  const std::vector<LidarView> views = views_of(lidar);
+  const std::vector<int> matched = match(views, camera);
   std::vector<char> camera_used(camera.size(), 0);
   std::vector<FusedCone> out;
   out.reserve(lidar.size() + camera.size());
   for (std::size_t i = 0; i < lidar.size(); ++i) {
     const LidarCone& l = lidar[i];
     if (!finite(l)) continue;
-    const bool in_view =
-        projector_
-            .project(Eigen::Vector3d(l.xy.x(), l.xy.y(), config_.association.small_cone_centre_m))
-            .in_image;
+    const bool in_view = views[i].centre.in_image;
     stats_.lidar_in_view += in_view ? 1 : 0;
     FusedCone f;
     f.lidar_index = static_cast<int>(i);
     f.track_id = l.track_id;
-    const int j = match[i];
+    const int j = matched[i];
     if (j >= 0) {
       camera_used[j] = 1;
       const CameraCone c = corrected(camera[j]);

@@ -118,6 +118,9 @@ class ConeFusion {
   };
 
   LidarView view_of(const LidarCone& l) const;
+  std::vector<LidarView> views_of(const std::vector<LidarCone>& lidar) const;
+  std::vector<int> match(const std::vector<LidarView>& views,
+                         const std::vector<CameraCone>& camera) const;
   double pair_cost(const LidarView& l, const CameraCone& c) const;
   CameraCone corrected(const CameraCone& c) const;
   void update_depth_correction(const LidarCone& l, const CameraCone& c);

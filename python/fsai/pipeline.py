@@ -525,12 +525,16 @@ class Pipeline:
         """A mission's reference path (skidpad) replaces the planner's while it is given; after
         lap 1 of a multi-lap mission the raceline does (moved from map into odom)."""
         if d.path_odom is None and self._raceline is not None:
-            line, speeds = self._raceline
-            odom_T_map = np.linalg.inv(self.slam.map_T_odom_matrix())
-            xy = line.xy @ odom_T_map[:2, :2].T + odom_T_map[:2, 3]
-            heading = line.heading + math.atan2(odom_T_map[1, 0], odom_T_map[0, 0])
-            self._ref = (CentrePath(xy, line.s, heading, line.curvature, line.width_left,
-                                    line.width_right, True), speeds)  # fmt: skip
+            # moved again only when the correction changed (at most once a scan)
+            key = ("raceline", *np.asarray(self.slam.map_T_odom, dtype=float).tolist())
+            if key != self._ref_key or self._ref is None:
+                self._ref_key = key
+                line, speeds = self._raceline
+                odom_T_map = np.linalg.inv(self.slam.map_T_odom_matrix())
+                xy = line.xy @ odom_T_map[:2, :2].T + odom_T_map[:2, 3]
+                heading = line.heading + math.atan2(odom_T_map[1, 0], odom_T_map[0, 0])
+                self._ref = (CentrePath(xy, line.s, heading, line.curvature, line.width_left,
+                                        line.width_right, True), speeds)  # fmt: skip
             self._path_t = self._t
             return
         if d.path_odom is None:
