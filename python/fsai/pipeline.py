@@ -47,6 +47,7 @@ from fsai.perception.camera import CameraConeStage, CameraFrame
 from fsai.perception.lidar import SIZE_LARGE, ConeTracker, LidarConeDetector
 from fsai.perception.stereo import CameraModel
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
+from fsai.planning.hairpin import HairpinConfig, HairpinPlanner
 from fsai.planning.min_curvature import min_curvature_path
 from fsai.planning.raceline import RacelineConfig, lap_raceline
 from fsai.sim.vehicle import VehicleCommand
@@ -113,6 +114,11 @@ class PipelineConfig:
     # S-bends and the car clipped a cone on eufs_b_shape; at 0.45 it acts only in hairpins.
     min_curvature_above_1pm: float | None = 0.45
     min_curvature_margin_m: float = 1.1
+    # Where the path (after that) still bends tighter than the car can steer: one arc the car
+    # can drive, started where it ends on the exit line (fsai.planning.hairpin); with the
+    # camera only, like the line above. None: never. Measured on fssim_thin's hairpin, where
+    # the minimum-curvature line still bent at 1 / 2.5 m and the car ran wide onto a cone.
+    hairpin: HairpinConfig | None = field(default_factory=HairpinConfig)
     # After lap 1 of a multi-lap mission: the mapped track's raceline and its speed profile
     # (the tyres peak at 1.4 g, 13.7 m/s^2: 9.5 keeps 30 % in reserve; measured on
     # eufs_small_track, 7 gave laps 2-10 1.19 times lap 1's speed, 9.5 1.33, both clean)
@@ -253,6 +259,7 @@ class Pipeline:
         self._lap1_from: np.ndarray | None = None  # the first DRIVE pose (odom x, y)
         self._raceline: tuple[CentrePath, np.ndarray] | None = None  # map frame, speeds
         self._raceline_tried = False
+        self._hairpin = HairpinPlanner(self.config.hairpin) if self.config.hairpin else None
 
     # --- the cycle -------------------------------------------------------------------------
 
@@ -397,9 +404,15 @@ class Pipeline:
         self._vote_sides(path, xy, ids, dist)
         # only with the camera's colours: without them the widths seen at a fold may belong to
         # the neighbouring stretch (LiDAR only, fssim_fsg went off course with it)
-        bend = cfg.min_curvature_above_1pm if self.camera_stage is not None else None
+        with_camera = self.camera_stage is not None
+        bend = cfg.min_curvature_above_1pm if with_camera else None
+        centre = path
         if bend is not None and np.abs(path.curvature).max(initial=0.0) > bend:
             path = min_curvature_path(path, cfg.min_curvature_margin_m, cfg.path.ds_m)
+        hairpin = self._hairpin if with_camera else None
+        if hairpin is not None and np.abs(path.curvature).max() > hairpin.config.max_curvature_1pm:
+            arc = hairpin.plan(centre, (p.x, p.y, p.yaw), plan_xy)
+            path = arc if arc is not None else path
         speed = math.hypot(p.vx, p.vy)
         self._path, self._path_t = path, self._t
         self._speeds = speed_profile(path, self.config.profile, v_start_mps=speed,

@@ -1,0 +1,151 @@
+"""The hairpin arc: the car's body clearance, the straight-arc-straight line, the search."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fsai.planning.hairpin import (
+    HairpinConfig,
+    HairpinPlanner,
+    arc_line,
+    body_clearance,
+    hairpin_arc,
+)
+from fsai.planning.path import CentrePath
+
+CFG = HairpinConfig()
+# cones across the bend of u_turn(): no arc gets through
+WALL = np.column_stack([np.arange(5.0, 11.01, 0.5), np.full(13, 4.0)])
+
+
+def u_turn(radius: float = 4.0, half_width: float = 2.0, ds: float = 0.5):
+    """A left U-turn: 5 m along +x at y = 0, a half circle about (5, radius), 8 m back.
+
+    Returns the centre path (its curvature 1 / radius in the bend) and its boundary cones.
+    """
+    s1 = np.arange(0.0, 5.0, ds)
+    straight_in = np.column_stack([s1, np.zeros_like(s1), np.zeros_like(s1), np.zeros_like(s1)])
+    a = np.arange(0.0, math.pi, ds / radius)
+    bend = np.column_stack(
+        [
+            5.0 + radius * np.sin(a),
+            radius - radius * np.cos(a),
+            a,
+            np.full_like(a, 1.0 / radius),
+        ]
+    )
+    s3 = np.arange(0.0, 8.0 + 1e-9, ds)
+    straight_out = np.column_stack(
+        [5.0 - s3, np.full_like(s3, 2 * radius), np.full_like(s3, math.pi), np.zeros_like(s3)]
+    )
+    rows = np.vstack([straight_in, bend, straight_out])
+    xy = rows[:, :2]
+    s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xy, axis=0).T))]
+    path = CentrePath(
+        xy=xy,
+        s=s,
+        heading=np.angle(np.exp(1j * rows[:, 2])),
+        curvature=rows[:, 3],
+        width_left=np.full(len(xy), half_width),
+        width_right=np.full(len(xy), half_width),
+        closed=False,
+    )
+    normal = np.column_stack([-np.sin(rows[:, 2]), np.cos(rows[:, 2])])
+    every = slice(0, None, 4)  # a cone every 2 m of centre line
+    left = xy[every] + half_width * normal[every]
+    right = xy[every] - half_width * normal[every]
+    cones = np.vstack([left, right])
+    # the inner boundary's cones bunch up in the bend: keep those at least 1 m apart
+    kept: list[np.ndarray] = []
+    for c in cones:
+        if all(np.hypot(*(c - k)) >= 1.0 for k in kept):
+            kept.append(c)
+    return path, np.array(kept)
+
+
+def test_body_clearance_to_a_cone_beside_the_rear_axle():
+    xy, heading = np.zeros((1, 2)), np.zeros(1)
+    cone = np.array([[0.0, 1.0]])  # 1 m to the left of the rear axle
+    expected = 1.0 - CFG.body_half_width_m - CFG.cone_radius_m
+    assert body_clearance(xy, heading, cone, CFG) == pytest.approx(expected)
+
+
+def test_body_clearance_ahead_and_behind_the_body():
+    xy, heading = np.zeros((1, 2)), np.zeros(1)
+    ahead = np.array([[CFG.body_front_m + 0.5, 0.0]])
+    behind = np.array([[-CFG.body_rear_m - 0.3, 0.0]])
+    assert body_clearance(xy, heading, ahead, CFG) == pytest.approx(0.5 - CFG.cone_radius_m)
+    assert body_clearance(xy, heading, behind, CFG) == pytest.approx(0.3 - CFG.cone_radius_m)
+
+
+def test_body_clearance_turns_with_the_heading():
+    xy = np.zeros((1, 2))
+    cone = np.array([[0.0, 1.5]])  # straight ahead of a car facing +y
+    facing_y = body_clearance(xy, np.array([math.pi / 2]), cone, CFG)
+    assert facing_y < 0.0  # inside the body: 1.5 m ahead is within its 2.17 m front
+    assert facing_y == pytest.approx(-(CFG.body_front_m - 1.5) - CFG.cone_radius_m)
+
+
+def test_body_clearance_without_cones_is_infinite():
+    assert body_clearance(np.zeros((3, 2)), np.zeros(3), np.zeros((0, 2)), CFG) == math.inf
+
+
+def test_arc_line_geometry():
+    samples = arc_line((0.0, 0.0, 0.0), 2.0, 0.25, math.pi / 2, 3.0, 0.05)
+    # the straight, then a quarter circle about (2, 4) of radius 4, then 3 m towards +y
+    straight = samples[samples[:, 0] < 2.0 - 1e-9]
+    assert np.allclose(straight[:, 1], 0.0) and np.allclose(straight[:, 2], 0.0)
+    on_arc = (samples[:, 2] > 1e-6) & (samples[:, 2] < math.pi / 2 - 1e-6)
+    r = np.hypot(samples[on_arc, 0] - 2.0, samples[on_arc, 1] - 4.0)
+    assert np.allclose(r, 4.0, atol=1e-9)
+    assert samples[-1, 0] == pytest.approx(6.0)
+    assert samples[-1, 1] == pytest.approx(7.0)
+    assert samples[-1, 2] == pytest.approx(math.pi / 2)
+
+
+def test_hairpin_arc_drives_a_u_turn_too_tight_for_the_car():
+    path, cones = u_turn(radius=4.0)
+    assert path.curvature.max() > CFG.max_curvature_1pm  # the centre line is too tight
+    found = hairpin_arc(path, (0.0, 0.0, 0.0), cones, CFG)
+    assert found is not None
+    line, clearance = found
+    assert clearance >= CFG.min_clearance_m
+    assert np.abs(line.curvature).max() <= CFG.max_curvature_1pm + 1e-6
+    # it ends on the return leg (y = 8), heading back along it
+    assert line.xy[-1, 1] == pytest.approx(8.0, abs=CFG.exit_tolerance_m)
+    assert math.cos(line.heading[-1]) == pytest.approx(-1.0, abs=1e-6)
+    # and keeps the body off every cone along the way
+    assert body_clearance(line.xy, line.heading, cones, CFG) >= CFG.min_clearance_m
+
+
+def test_hairpin_arc_leaves_a_drivable_path_alone():
+    path, cones = u_turn(radius=6.0)  # 1 / 6 m: the car steers that
+    assert hairpin_arc(path, (0.0, 0.0, 0.0), cones, CFG) is None
+
+
+def test_hairpin_arc_refuses_when_every_arc_hits_a_cone():
+    path, cones = u_turn(radius=4.0)
+    assert hairpin_arc(path, (0.0, 0.0, 0.0), np.vstack([cones, WALL]), CFG) is None
+
+
+def test_planner_goes_on_with_its_arc_and_lets_go_off_it():
+    path, cones = u_turn(radius=4.0)
+    planner = HairpinPlanner(CFG)
+    first = planner.plan(path, (0.0, 0.0, 0.0), cones)
+    assert first is not None
+    # part-way along its arc, with the way blocked for any new arc: the rest of the old one
+    mid = len(first.xy) // 2
+    pose = (float(first.xy[mid, 0]), float(first.xy[mid, 1]), float(first.heading[mid]))
+    blocked = np.vstack([cones, WALL])
+    rest = planner.plan(path, pose, blocked)
+    assert rest is not None
+    assert np.allclose(rest.xy[0], first.xy[mid])
+    assert rest.s[0] == 0.0 and rest.s[-1] == pytest.approx(first.s[-1] - first.s[mid])
+    # 2 m off the arc: nothing to go on with
+    off = (pose[0] + 2.0, pose[1], pose[2])
+    assert planner.plan(path, off, blocked) is None
+    planner.reset()
+    assert planner.plan(path, pose, blocked) is None
