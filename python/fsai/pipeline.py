@@ -75,6 +75,15 @@ class PipelineConfig:
         default_factory=lambda: {"imu": 0.5, "lidar": 0.5, "wheels": 0.5, "gnss": 1.0}
     )
     no_path_s: float = 0.5  # driving without a path for longer stops the car
+    # A new local path under half as long as what is left of the last one (itself at least
+    # path_hold_min_m), ending more than path_hold_off_m from it, is a flicker of the search: a
+    # stretch of the track folded alongside with one boundary's cones not yet seen. The last
+    # path is kept for up to path_hold_s (less than no_path_s). Measured: at the end of the
+    # eufs_b_shape autocross, three scans planned a 5 m stub out between two big orange cones
+    # and the car clipped one.
+    path_hold_s: float = 0.35
+    path_hold_min_m: float = 8.0
+    path_hold_off_m: float = 1.0
     estimator_start_s: float = 2.0  # the EKF must have started by then
     stop_decel_mps2: float = 3.0  # the controlled stop's deceleration
     stop_margin_m: float = 1.0  # aim to be at rest this much before the stop point
@@ -413,10 +422,25 @@ class Pipeline:
         if hairpin is not None and np.abs(path.curvature).max() > hairpin.config.max_curvature_1pm:
             arc = hairpin.plan(centre, (p.x, p.y, p.yaw), plan_xy)
             path = arc if arc is not None else path
+        if self._keeps_last_path(path, p):
+            return
         speed = math.hypot(p.vx, p.vy)
         self._path, self._path_t = path, self._t
         self._speeds = speed_profile(path, self.config.profile, v_start_mps=speed,
                                      v_end_mps=self.config.path_end_speed_mps)  # fmt: skip
+
+    def _keeps_last_path(self, path: CentrePath, p: Pose2D) -> bool:
+        """Whether to keep the last path instead of `path` (see PipelineConfig.path_hold_s)."""
+        cfg, last = self.config, self._path
+        if last is None or last.closed or self._t - self._path_t > cfg.path_hold_s:
+            return False
+        j = int(np.argmin(np.hypot(last.xy[:, 0] - p.x, last.xy[:, 1] - p.y)))
+        left = float(last.s[-1] - last.s[j])
+        if left < cfg.path_hold_min_m or path.length_m >= 0.5 * left:
+            return False
+        end = path.xy[-1]
+        off = float(np.min(np.hypot(last.xy[j:, 0] - end[0], last.xy[j:, 1] - end[1])))
+        return off > cfg.path_hold_off_m
 
     def _vote_sides(
         self, path: CentrePath, xy: np.ndarray, ids: np.ndarray, dist: np.ndarray

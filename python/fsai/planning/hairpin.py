@@ -42,8 +42,12 @@ class HairpinConfig:
     max_straight_m: float = 8.0
     straight_step_m: float = 0.5
     ds_m: float = 0.25
-    # A bend needs at least this much turn to be taken as one arc.
-    min_turn_rad: float = 0.5
+    # A hairpin: a bend (where the curvature keeps one sign above half the limit) that turns
+    # at least this far, at a mean curvature above the limit. Shorter tight stretches, such as
+    # an S-bend's or a spline's wiggle, are left to pure pursuit: the car cuts them with the
+    # track's width (eufs_b_shape's S-bend turns 1.4 rad at a mean 1 / 3.2 m, its end bend
+    # 3.3 rad at 1 / 5 m; fssim_thin's hairpins 2.3-3.0 rad at 1 / 3.6 m).
+    min_turn_rad: float = 2.0
     # The exit: this far along the path past the last tight sample, where its curvature has
     # fallen below half the limit; a candidate's exit line passes this near it.
     exit_after_m: float = 2.0
@@ -136,6 +140,23 @@ def _inside_corridor(xy: np.ndarray, path: CentrePath, slack_m: float) -> bool:
     return bool(np.all(left_ok & right_ok))
 
 
+def _bend(path: CentrePath, tight: int, config: HairpinConfig) -> tuple[int, int] | None:
+    """The bend around sample ``tight``: (first, last) index, or None if it is no hairpin."""
+    k = path.curvature * np.sign(path.curvature[tight])
+    floor = 0.5 * config.max_curvature_1pm
+    first = last = tight
+    while first > 0 and k[first - 1] > floor:
+        first -= 1
+    while last < len(k) - 1 and k[last + 1] > floor:
+        last += 1
+    heading = np.unwrap(path.heading)
+    turn = abs(float(heading[last] - heading[first]))
+    length = float(path.s[last] - path.s[first])
+    if turn < config.min_turn_rad or turn < config.max_curvature_1pm * length:
+        return None
+    return first, last
+
+
 def _exit(path: CentrePath, last_tight: int, config: HairpinConfig) -> int:
     """Index of the exit sample: past the bend, where the path runs straighter again."""
     k = np.abs(path.curvature)
@@ -189,7 +210,7 @@ def hairpin_arc(
     -------
     (CentrePath, float) or None
         The line and its least body clearance (m); None where the path is drivable as it is,
-        has no bend of one direction that turns far enough, or no candidate fits.
+        its first tight bend is no hairpin (see :class:`HairpinConfig`), or no candidate fits.
     """
     cfg = config
     k = path.curvature
@@ -197,11 +218,13 @@ def hairpin_arc(
     if len(tight) == 0 or len(path.xy) < 3:
         return None
     sign = float(np.sign(k[tight[0]]))
-    last_tight = int(tight[np.sign(k[tight]) == sign].max())
-    j = _exit(path, last_tight, cfg)
+    bend = _bend(path, int(tight[0]), cfg)
+    if bend is None:
+        return None
+    j = _exit(path, bend[1], cfg)
     heading = np.unwrap(np.r_[pose[2], path.heading])[1:]
     turn = float(heading[j] - pose[2])
-    if turn * sign < cfg.min_turn_rad:
+    if turn * sign < 0.5 * cfg.min_turn_rad:  # the car is most of the way round already
         return None
     tx, ty = path.xy[j]
     best: tuple[CentrePath, float] | None = None
