@@ -126,6 +126,25 @@ def test_hairpin_arc_leaves_a_drivable_path_alone():
     assert hairpin_arc(path, (0.0, 0.0, 0.0), cones, CFG) is None
 
 
+def test_a_short_tight_bend_is_no_hairpin():
+    path, _ = u_turn(radius=3.0)
+    # keep the bend's first 1.4 rad only (an S-bend's turn), then straight on
+    bend = np.flatnonzero(path.curvature > 0)
+    cut = bend[0] + int(1.4 * 3.0 / 0.5)
+    curvature = path.curvature.copy()
+    curvature[cut:] = 0.0
+    heading = path.heading[0] + np.r_[0.0, np.cumsum(curvature[:-1] * np.diff(path.s))]
+    xy = np.column_stack(
+        [
+            np.r_[0.0, np.cumsum(np.cos(heading[:-1]) * 0.5)],
+            np.r_[0.0, np.cumsum(np.sin(heading[:-1]) * 0.5)],
+        ]
+    )
+    s_bend = CentrePath(xy, path.s, heading, curvature, path.width_left, path.width_right, False)
+    assert curvature.max() > CFG.max_curvature_1pm
+    assert hairpin_arc(s_bend, (0.0, 0.0, 0.0), np.zeros((0, 2)), CFG) is None
+
+
 def test_hairpin_arc_refuses_when_every_arc_hits_a_cone():
     path, cones = u_turn(radius=4.0)
     assert hairpin_arc(path, (0.0, 0.0, 0.0), np.vstack([cones, WALL]), CFG) is None

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from fsai.mission import Phase, make_mission
+from fsai.msgs import Pose2D
 from fsai.pipeline import Pipeline, centre_path_of, path_ahead
 from fsai.sim.simulator import SimConfig, Simulator
 from fsai.sim.track_io import load_track
@@ -89,3 +90,29 @@ def test_the_lookahead_shortens_in_bends_only():
     a = np.linspace(0.0, math.pi / 2, 40)
     bend = np.column_stack([5.0 * np.sin(a), 5.0 - 5.0 * np.cos(a)])  # radius 5 m
     assert p._lookahead_speed(bend, 8.0) < 8.0
+
+
+def _straight_path(x0: float, x1: float, y: float = 0.0):
+    xs = np.arange(x0, x1 + 1e-9, 0.5)
+    return centre_path_of(np.column_stack([xs, np.full_like(xs, y)]), closed=False)
+
+
+def test_a_short_path_off_the_last_one_is_held_for_a_moment_only():
+    p = Pipeline(make_mission("autocross"))
+    pose = Pose2D(0.0, "odom", "base_link", 0.0, 0.0, 0.0)
+    p._path, p._path_t, p._t = _straight_path(-2.0, 30.0), 1.0, 1.1
+    stub = centre_path_of(np.array([[0.0, 0.0], [2.0, 0.5], [4.0, 2.0], [5.0, 3.5]]), False)
+    assert p._keeps_last_path(stub, pose)  # 5 m against 30 m left, ending 3.5 m off it
+    p._t = 1.0 + p.config.path_hold_s + 0.01
+    assert not p._keeps_last_path(stub, pose)  # held long enough: take it
+
+
+def test_a_short_path_along_the_last_one_is_taken():
+    p = Pipeline(make_mission("autocross"))
+    pose = Pose2D(0.0, "odom", "base_link", 0.0, 0.0, 0.0)
+    p._path, p._path_t, p._t = _straight_path(-2.0, 30.0), 1.0, 1.1
+    assert not p._keeps_last_path(_straight_path(0.0, 6.0, y=0.3), pose)  # ends on it
+    assert not p._keeps_last_path(_straight_path(0.0, 20.0, y=3.0), pose)  # not much shorter
+    p._path = _straight_path(-2.0, 6.0)  # little of the last one left
+    stub = centre_path_of(np.array([[0.0, 0.0], [2.0, 0.5], [3.0, 2.0]]), False)
+    assert not p._keeps_last_path(stub, pose)
