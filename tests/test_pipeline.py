@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from fsai.mission import Phase, make_mission
-from fsai.msgs import Pose2D
+from fsai.msgs import Pose2D, TrackedConeArray
+from fsai.perception.lidar import SIZE_LARGE, SIZE_SMALL, TRACK_DTYPE
 from fsai.pipeline import Pipeline, centre_path_of, path_ahead
+from fsai.planning.config import BLUE, YELLOW
 from fsai.sim.simulator import SimConfig, Simulator
 from fsai.sim.track_io import load_track
 from fsai.sim.vehicle import VehicleCommand
@@ -116,3 +118,34 @@ def test_a_short_path_along_the_last_one_is_taken():
     p._path = _straight_path(-2.0, 6.0)  # little of the last one left
     stub = centre_path_of(np.array([[0.0, 0.0], [2.0, 0.5], [3.0, 2.0]]), False)
     assert not p._keeps_last_path(stub, pose)
+
+
+def _acceleration_lane() -> tuple[TrackedConeArray, dict[int, int]]:
+    """eufs_acceleration's cones from x = 0 as confirmed LiDAR tracks, and the camera's classes
+    as the shipped detector gave them: blue and yellow to the finish, yellow from there on
+    (the big orange cones at x = 25 and the orange exit lane)."""
+    cones = [c for c in load_track("eufs_acceleration").cones if c.x >= 0.0]
+    t = np.zeros(len(cones), TRACK_DTYPE)
+    t["id"] = np.arange(len(cones))
+    t["x_odom"] = [c.x for c in cones]
+    t["y_odom"] = [c.y for c in cones]
+    t["size_class"] = [SIZE_LARGE if c.colour == "big_orange" else SIZE_SMALL for c in cones]
+    t["confirmed"] = True
+    colours = {i: (BLUE if c.y > 0 else YELLOW) if c.x < 25.0 else YELLOW
+               for i, c in enumerate(cones)}  # fmt: skip
+    return TrackedConeArray(0.0, "odom", t), colours
+
+
+@pytest.mark.parametrize("x", [18.0, 22.0, 26.0])
+def test_acceleration_plans_down_the_lane_whatever_the_colours(x: float):
+    tracks, colours = _acceleration_lane()
+    pose = Pose2D(0.0, "odom", "base_link", x, 0.0, 0.0)
+    wrong = Pipeline(make_mission("autocross"))  # a mission that plans by colour
+    wrong._colours = dict(colours)
+    wrong._plan(tracks, pose)
+    assert wrong._path is not None and wrong._path.length_m < 8.0  # led to the right row
+    p = Pipeline(make_mission("acceleration"))
+    p._colours = dict(colours)
+    p._plan(tracks, pose)
+    assert p._path is not None and p._path.length_m > 20.0
+    assert np.abs(p._path.xy[:, 1]).max() < 0.5  # the lane's centre line, 1.5 m from each row

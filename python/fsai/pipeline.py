@@ -399,7 +399,7 @@ class Pipeline:
         votes = np.array([self._sides.get(int(i), 0) for i in ids], dtype=np.int64)
         classes = np.where(votes >= cfg.side_votes_to_label, BLUE, classes)
         classes = np.where(votes <= -cfg.side_votes_to_label, YELLOW, classes)
-        if self._colours:  # the camera's colours, where the fusion gave a track one
+        if self._colours and self.mission.plans_by_colour:  # the fusion's, where it gave one
             seen = np.array([self._colours.get(int(i), -1) for i in ids], dtype=np.int64)
             classes = np.where(seen >= 0, seen, classes)
         plan_xy, plan_classes = xy[near], classes[near]

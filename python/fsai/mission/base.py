@@ -110,6 +110,9 @@ class Mission:
     """
 
     name = "mission"
+    # Whether the planner may use the cones' colours. A straight (acceleration) needs none;
+    # there a wrong colour can only mislead it (see Acceleration).
+    plans_by_colour = True
 
     def __init__(self, config: MissionConfig | None = None) -> None:
         self.config = config or MissionConfig()

@@ -42,6 +42,11 @@ class Acceleration(Mission):
     """Start line to finish line (`extra['length_m']`, 75 m), then stop in the exit lane."""
 
     name = "acceleration"
+    # Measured with the shipped detector: it called the exit lane's orange cones and the left
+    # big orange cone yellow, the planner's colour penalty then took the left row for the
+    # right boundary, and the car left the exit lane. The straight needs no colours: the
+    # planner plans on geometry (LiDAR sizes the big cones), as with the LiDAR alone.
+    plans_by_colour = False
 
     def __init__(self, config=None) -> None:
         super().__init__(config)
