@@ -60,6 +60,7 @@ def test_the_log_has_every_channel_with_its_schema_and_rate(autocross):
     assert abs(counts["/truth/pose"] - 20 * sim_t) <= 2
     assert abs(counts["/lidar/points"] - 2 * sim_t) <= 2
     assert abs(counts["/perception/cones"] - 10 * sim_t) <= 2
+    assert abs(counts["/fusion/cones"] - 15 * sim_t) <= 0.1 * 15 * sim_t  # each stereo pair
     assert counts["/track/cones"] == 1
     assert counts["/ekf/pose"] > 0.9 * counts["/tf"]
 

@@ -8,6 +8,7 @@ import types
 import numpy as np
 from mcap.reader import make_reader
 
+from fsai.fusion.cone_fusion import FUSED_DTYPE
 from fsai.mission import MissionDecision, Phase
 from fsai.msgs import ConeArray, PointCloud, Pose2D
 from fsai.perception.lidar import CONE_DTYPE
@@ -34,6 +35,8 @@ def test_a_two_second_log_has_each_channel_at_its_rate(tmp_path):
     log.write_static(load_track("eufs_small_track"), np.eye(4))
     cones = np.zeros(3, dtype=CONE_DTYPE)
     cones["x"], cones["y"] = [5.0, 6.0, 7.0], [1.5, -1.5, 1.5]
+    fused = np.zeros(3, dtype=FUSED_DTYPE)
+    fused["x"], fused["y"], fused["class_id"] = [5.0, 6.0, 7.0], [1.5, -1.5, 1.5], [2, 1, 4]
     for k in range(1, 201):  # 2 s at 100 Hz, a scan every 10th cycle
         t = 0.01 * k
         scan = k % 10 == 0
@@ -46,6 +49,7 @@ def test_a_two_second_log_has_each_channel_at_its_rate(tmp_path):
             decision=MissionDecision(Phase.DRIVE, 5.0),
             target_speed_mps=5.0, speed_mps=4.0,
             path_odom=np.column_stack([np.arange(10.0), np.zeros(10)]),
+            fused=fused if k % 5 == 0 else None,  # a stereo pair at 20 Hz
         )  # fmt: skip
         state = types.SimpleNamespace(x=t, y=0.0, yaw=0.1)
         log.write_cycle(t, state, info, VehicleCommand(20.0, 1.0, 0.0))
@@ -59,6 +63,7 @@ def test_a_two_second_log_has_each_channel_at_its_rate(tmp_path):
     assert counts["/tf"] == counts["/ekf/pose"] == counts["/truth/pose"] == 40  # 20 Hz
     assert counts["/control/command"] == counts["/planning/path"] == 40
     assert counts["/perception/cones"] == 20  # every scan
+    assert counts["/fusion/cones"] == 40  # every stereo pair
     assert counts["/lidar/points"] == 4  # 2 Hz
     assert counts["/track/cones"] == 1
     cloud = got["/lidar/points"]["messages"][0]
@@ -71,3 +76,5 @@ def test_a_two_second_log_has_each_channel_at_its_rate(tmp_path):
     entity = got["/track/cones"]["messages"][0]["entities"][0]
     assert len(entity["cylinders"]) == len(load_track("eufs_small_track").cones)
     assert got["/control/command"]["messages"][0]["axle_torque_nm"] == 20.0
+    fused_cones = got["/fusion/cones"]["messages"][0]["entities"][0]["cylinders"]
+    assert [c["color"]["b"] for c in fused_cones] == [0.9, 0.0, 0.5]  # blue, yellow, unknown

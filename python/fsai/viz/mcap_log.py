@@ -4,7 +4,9 @@ Channels (topic: schema, rate): /tf: foxglove.FrameTransforms (odom -> base_link
 base_link -> lidar_link), 20 Hz; /ekf/pose and /truth/pose: foxglove.PoseInFrame, 20 Hz;
 /lidar/points: foxglove.PointCloud (lidar_link, at most ``max_points`` points), 2 Hz;
 /perception/cones (base_link) and /perception/tracked_cones (odom): foxglove.SceneUpdate, each
-scan (10 Hz); /planning/path: foxglove.SceneUpdate (a line strip in odom), 10 Hz;
+scan (10 Hz); /fusion/cones: foxglove.SceneUpdate (base_link, the fused cones in their classes'
+colours, LiDAR-only ones grey), each stereo pair (15 Hz) when the camera is on;
+/planning/path: foxglove.SceneUpdate (a line strip in odom), 10 Hz;
 /track/cones: foxglove.SceneUpdate, the true layout, once; /control/command: fsai.ControlCommand,
 20 Hz. In simulation odom is the track frame (the GNSS datum is the track's origin).
 """
@@ -27,6 +29,7 @@ TOPICS: dict[str, str] = {
     "/lidar/points": "foxglove.PointCloud",
     "/perception/cones": "foxglove.SceneUpdate",
     "/perception/tracked_cones": "foxglove.SceneUpdate",
+    "/fusion/cones": "foxglove.SceneUpdate",
     "/planning/path": "foxglove.SceneUpdate",
     "/track/cones": "foxglove.SceneUpdate",
     "/control/command": "fsai.ControlCommand",
@@ -34,6 +37,8 @@ TOPICS: dict[str, str] = {
 COLOUR_RGBA = {"blue": (0.1, 0.3, 0.9, 1.0), "yellow": (0.95, 0.8, 0.0, 1.0),
                "orange": (1.0, 0.5, 0.0, 1.0), "big_orange": (0.9, 0.2, 0.1, 1.0),
                "unknown": (0.5, 0.5, 0.5, 1.0)}  # fmt: skip
+# the detector's and the fusion's class ids (0 orange, 1 yellow, 2 blue, 3 big orange, 4 unknown)
+CLASS_NAMES = ("orange", "yellow", "blue", "big_orange", "unknown")
 
 
 class McapLog:
@@ -96,6 +101,8 @@ class McapLog:
         """What one control cycle adds: the true state, the stack's cycle info, the command."""
         if info.new_scan and info.cones is not None:
             self._write_scan(t, info)
+        if info.fused is not None:
+            self._write_fused(t, info.fused)
         if not self._due("pose", t):
             return
         self.write("/truth/pose", t, {"timestamp": fx.stamp(t), "frame_id": "odom",
@@ -137,6 +144,16 @@ class McapLog:
             pts = pts[np.all(np.isfinite(pts), axis=1)]
             step = max(1, int(np.ceil(len(pts) / self.max_points)))
             self.write("/lidar/points", t, fx.point_cloud(t, "lidar_link", pts[::step]))
+
+    def _write_fused(self, t: float, fused: np.ndarray) -> None:
+        xy = np.column_stack([fused["x"], fused["y"]]).astype(np.float64)
+        names = [CLASS_NAMES[c] if 0 <= c < len(CLASS_NAMES) else "unknown"
+                 for c in fused["class_id"].tolist()]  # fmt: skip
+        rgba = np.array([COLOUR_RGBA[n] for n in names]).reshape(-1, 4)
+        heights = np.array([0.505 if n == "big_orange" else 0.325 for n in names])
+        entity = fx.cones_entity(t, "base_link", "fused", xy, rgba, lifetime_s=0.1,
+                                 height_m=heights)  # fmt: skip
+        self.write("/fusion/cones", t, {"deletions": [], "entities": [entity]})
 
     def close(self) -> None:
         """Finishes the file (its summary and index)."""
