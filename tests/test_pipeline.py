@@ -149,3 +149,44 @@ def test_acceleration_plans_down_the_lane_whatever_the_colours(x: float):
     p._plan(tracks, pose)
     assert p._path is not None and p._path.length_m > 20.0
     assert np.abs(p._path.xy[:, 1]).max() < 0.5  # the lane's centre line, 1.5 m from each row
+
+
+def _stadium(radius_m: float, straight_m: float = 30.0, width_m: float = 2.5):
+    """A closed line: a straight along +x, a left half circle, a straight back, another half
+    circle, every 0.25 m, with `width_m` each side."""
+    ds = 0.25
+    a = np.arange(0.0, straight_m, ds)
+    turn = np.arange(0.0, math.pi, ds / radius_m)
+    out = np.column_stack([a, np.zeros_like(a)])
+    end1 = np.column_stack([straight_m + radius_m * np.sin(turn), radius_m * (1 - np.cos(turn))])
+    back = np.column_stack([straight_m - a, np.full_like(a, 2 * radius_m)])
+    end2 = np.column_stack([-radius_m * np.sin(turn), radius_m * (1 + np.cos(turn))])
+    line = centre_path_of(np.vstack([out, end1, back, end2]), closed=True)
+    line.width_left = np.full(len(line.s), width_m)
+    line.width_right = np.full(len(line.s), width_m)
+    return line
+
+
+def test_the_raceline_s_bends_tighter_than_the_car_are_left_to_the_local_planner():
+    line = _stadium(radius_m=2.4)  # 1 / 2.4 m: fssim_thin's raceline hairpin
+    p = Pipeline(make_mission("trackdrive"))
+    tight = p._tight_stretches(line)
+    cfg = p.config
+    x, y = line.xy[:, 0], line.xy[:, 1]
+    # from 12 m before each half circle to 4 m after it, and nowhere else
+    expect = ((y < 1e-6) & (x >= 30.0 - cfg.raceline_tight_before_m)) | (x > 30.0)
+    expect |= (y < 4.8 - 1e-6) & (x < 0.0)  # the other half circle
+    expect |= (np.abs(y - 4.8) < 1e-6) & (x >= 30.0 - cfg.raceline_tight_after_m - 0.3)
+    expect |= (np.abs(y - 4.8) < 1e-6) & (x <= cfg.raceline_tight_before_m)
+    expect |= (y < 1e-6) & (x <= cfg.raceline_tight_after_m + 0.3)
+    assert np.mean(tight == expect) > 0.97
+    assert not tight[(np.abs(y) < 1e-6) & (x > 6.0) & (x < 16.0)].any()  # the straights: raceline
+    assert not p._tight_stretches(_stadium(radius_m=8.0)).any()  # the car steers 1 / 8 m
+    # in such a stretch the local planner's path is the one driven, else the raceline
+    local = _straight_path(0.0, 10.0)
+    p._path, p._speeds = local, np.full(len(local.s), 4.0)
+    p._ref, p._ref_key = (line, np.full(len(line.s), 8.0)), ("raceline", None)
+    p._local_here = True
+    assert p._active()[0] is local
+    p._local_here = False
+    assert p._active()[0] is line

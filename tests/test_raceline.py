@@ -11,7 +11,7 @@ import pytest
 
 from fsai.pipeline import centre_path_of, one_loop
 from fsai.planning import SpeedProfileConfig, speed_profile
-from fsai.planning.raceline import RacelineConfig, lap_raceline
+from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
 from fsai.run import RunOptions, run
 from fsai.sim.track import centreline
 from fsai.sim.track_io import load_track
@@ -45,6 +45,28 @@ def test_too_little_input_gives_no_raceline():
     bad = circle.copy()
     bad[3] = np.nan
     assert lap_raceline(bad, np.array([[0.0, 0.0], [0, 1], [1, 0], [1, 1]])) is not None
+
+
+def test_the_join_eases_the_car_onto_the_raceline():
+    track = load_track("eufs_small_track")
+    line = lap_raceline(centreline(track), np.array([(c.x, c.y) for c in track.cones]))
+    assert line is not None
+    j = 40
+    normal = np.array([-math.sin(line.heading[j]), math.cos(line.heading[j])])
+    car = line.xy[j] - 0.9 * normal  # 0.9 m right of the raceline
+    joined, s0 = join_line(line, (float(car[0]), float(car[1])), length_m=15.0)
+    assert s0 == line.s[j]
+    np.testing.assert_allclose(joined.xy[j], car, atol=1e-9)  # through the car
+    shift = np.hypot(*(joined.xy - line.xy).T)
+    after = (line.s - s0) % line.length_m
+    assert np.all(shift[(after >= 15.0) & (after < 0.5 * line.length_m)] < 1e-9)  # on it by 15 m
+    half = np.argmin(np.abs(after - 7.5))
+    assert shift[half] == pytest.approx(0.45, abs=0.05)  # half way at half the length
+    assert joined.width_right[j] == pytest.approx(line.width_right[j] - 0.9)
+    assert joined.width_left[j] == pytest.approx(line.width_left[j] + 0.9)
+    # no step: the shifted line bends at most a little more than the raceline
+    ahead = after < 20.0
+    assert np.abs(joined.curvature[ahead]).max() < np.abs(line.curvature[ahead]).max() + 0.05
 
 
 def test_one_loop_cuts_a_driven_line_at_its_return():

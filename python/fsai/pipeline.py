@@ -49,7 +49,7 @@ from fsai.perception.stereo import CameraModel
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
 from fsai.planning.hairpin import HairpinConfig, HairpinPlanner
 from fsai.planning.min_curvature import min_curvature_path
-from fsai.planning.raceline import RacelineConfig, lap_raceline
+from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
 from fsai.sim.vehicle import VehicleCommand
 from fsai.slam import ConeSlam
 
@@ -134,6 +134,18 @@ class PipelineConfig:
     raceline: bool = True
     raceline_skip_start_m: float = 10.0  # lap 1's line is recorded from this far off the grid
     raceline_config: RacelineConfig = field(default_factory=RacelineConfig)
+    # The car joins the raceline along this far (fsai.planning.raceline.join_line) from
+    # where it is when lap 1 ends, and where it comes back to it from a tight bend.
+    raceline_join_m: float = 15.0
+    # Where the raceline bends much tighter than the car can steer (1 / 4.0 m), the local
+    # planner drives the bend as in lap 1 (its hairpin arc, its speeds), from this far before
+    # the first such sample to this far after the last. Measured: fssim_thin's raceline
+    # peaks at 1 / 2.4 m in its hairpin (the 1.5 m margin leaves no room to open it) and the
+    # car ran wide onto the exit cone every lap; eufs_hairpin's peaks of 1 / 3.9 m the car
+    # drove clean (0.26 m from the nearest cone), cutting them with its lookahead.
+    raceline_tight_above_1pm: float = 0.3
+    raceline_tight_before_m: float = 12.0
+    raceline_tight_after_m: float = 4.0
     raceline_profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=9.5, max_speed_mps=17.0)
     )
@@ -268,6 +280,10 @@ class Pipeline:
         self._lap1_from: np.ndarray | None = None  # the first DRIVE pose (odom x, y)
         self._raceline: tuple[CentrePath, np.ndarray] | None = None  # map frame, speeds
         self._raceline_tried = False
+        self._join: tuple[CentrePath, float] | None = None  # the joined raceline, where it starts
+        self._joined = False  # the join is behind the car
+        self._tight: np.ndarray | None = None  # per raceline sample: a bend the car can't steer
+        self._local_here = False  # on the raceline, in such a bend: the local planner drives
         self._hairpin = HairpinPlanner(self.config.hairpin) if self.config.hairpin else None
 
     # --- the cycle -------------------------------------------------------------------------
@@ -356,6 +372,24 @@ class Pipeline:
         speeds = speed_profile(line, self.config.raceline_profile, v_start_mps=0.0,
                                v_end_mps=None)  # fmt: skip
         self._raceline = (line, speeds)
+        self._tight = self._tight_stretches(line)
+
+    def _tight_stretches(self, line: CentrePath) -> np.ndarray:
+        """Per sample of the closed raceline: within a bend much tighter than the car can
+        steer (raceline_tight_above_1pm), widened by raceline_tight_before_m and _after_m."""
+        out = np.zeros(len(line.s), dtype=bool)
+        cfg = self.config
+        total = line.length_m
+        for i in np.flatnonzero(np.abs(line.curvature) > cfg.raceline_tight_above_1pm):
+            ahead = (line.s - line.s[i]) % total  # how far each sample is past sample i
+            out |= (ahead <= cfg.raceline_tight_after_m) | (
+                ahead >= total - cfg.raceline_tight_before_m
+            )
+        return out
+
+    def _drives_locally(self) -> bool:
+        """Whether the local planner's path is the one driven (not the raceline)."""
+        return not self._on_raceline() or self._local_here
 
     def _see(self, images: Any) -> None:
         """One stereo pair: the camera's cones, fused with the tracked LiDAR cones."""
@@ -418,7 +452,7 @@ class Pipeline:
         centre = path
         if bend is not None and np.abs(path.curvature).max(initial=0.0) > bend:
             path = min_curvature_path(path, cfg.min_curvature_margin_m, cfg.path.ds_m)
-        hairpin = self._hairpin if with_camera else None
+        hairpin = self._hairpin if with_camera and self._drives_locally() else None
         if hairpin is not None and np.abs(path.curvature).max() > hairpin.config.max_curvature_1pm:
             arc = hairpin.plan(centre, (p.x, p.y, p.yaw), plan_xy)
             path = arc if arc is not None else path
@@ -428,6 +462,52 @@ class Pipeline:
         self._path, self._path_t = path, self._t
         self._speeds = speed_profile(path, self.config.profile, v_start_mps=speed,
                                      v_end_mps=self.config.path_end_speed_mps)  # fmt: skip
+
+    def _on_raceline(self) -> bool:
+        return (
+            self._ref is not None and self._ref_key is not None and self._ref_key[0] == "raceline"
+        )
+
+    def _raceline_index(self, mx: float, my: float) -> int:
+        """The raceline's sample nearest the map point (mx, my)."""
+        assert self._raceline is not None
+        xy = self._raceline[0].xy
+        return int(np.argmin(np.hypot(xy[:, 0] - mx, xy[:, 1] - my)))
+
+    def _update_local_here(self) -> None:
+        """In or out of a tight stretch of the raceline: coming out, the car joins the
+        raceline again from where it is; going in, the hairpin planner starts afresh."""
+        if self._tight is None or self._pose is None:
+            return
+        p = self._pose
+        mx, my = self.slam.pose_in_map((p.x, p.y, p.yaw))[:2]
+        here = bool(self._tight[self._raceline_index(float(mx), float(my))])
+        if here and not self._local_here and self._hairpin is not None:
+            self._hairpin.reset()
+        if self._local_here and not here:
+            self._join, self._joined = None, False
+        self._local_here = here
+
+    def _raceline_in_map(self) -> CentrePath:
+        """The raceline to drive (map frame): eased on from where the car was when lap 1
+        ended, until the car has passed the join."""
+        assert self._raceline is not None
+        line = self._raceline[0]
+        if self._joined or self._pose is None:
+            return line
+        p = self._pose
+        mx, my = self.slam.pose_in_map((p.x, p.y, p.yaw))[:2]
+        if self._join is None:
+            self._join = join_line(line, (float(mx), float(my)), self.config.raceline_join_m)
+            if self._hairpin is not None:
+                self._hairpin.reset()  # lap 1's arc, if one is kept, is not on the raceline
+        joined, s0 = self._join
+        j = self._raceline_index(mx, my)
+        past = (float(line.s[j]) - s0) % line.length_m
+        if self.config.raceline_join_m <= past < 0.5 * line.length_m:
+            self._joined, self._join = True, None
+            return line
+        return joined
 
     def _keeps_last_path(self, path: CentrePath, p: Pose2D) -> bool:
         """Whether to keep the last path instead of `path` (see PipelineConfig.path_hold_s)."""
@@ -563,10 +643,13 @@ class Pipeline:
         lap 1 of a multi-lap mission the raceline does (moved from map into odom)."""
         if d.path_odom is None and self._raceline is not None:
             # moved again only when the correction changed (at most once a scan)
-            key = ("raceline", *np.asarray(self.slam.map_T_odom, dtype=float).tolist())
+            self._update_local_here()
+            line = self._raceline_in_map()
+            joining = self._join[1] if self._join is not None else None
+            key = ("raceline", joining, *np.asarray(self.slam.map_T_odom, dtype=float).tolist())
             if key != self._ref_key or self._ref is None:
                 self._ref_key = key
-                line, speeds = self._raceline
+                speeds = self._raceline[1]
                 odom_T_map = np.linalg.inv(self.slam.map_T_odom_matrix())
                 xy = line.xy @ odom_T_map[:2, :2].T + odom_T_map[:2, 3]
                 heading = line.heading + math.atan2(odom_T_map[1, 0], odom_T_map[0, 0])
@@ -586,8 +669,9 @@ class Pipeline:
         self._path_t = self._t
 
     def _active(self) -> tuple[CentrePath | None, np.ndarray | None]:
-        """The path to follow and its speeds: the mission's, else the planner's."""
-        if self._ref is not None:
+        """The path to follow and its speeds: the mission's path or the raceline (but the
+        planner's in the raceline's tight bends), else the planner's."""
+        if self._ref is not None and not (self._local_here and self._on_raceline()):
             return self._ref
         return self._path, self._speeds
 

@@ -32,7 +32,10 @@ def lateral_offsets(path: CentrePath, margin_m: float) -> np.ndarray:
     -------
     numpy.ndarray
         (N,) offsets within ``[-(width_right - margin), width_left - margin]`` (0 where the
-        track is narrower than twice the margin); the first is 0 on an open path.
+        track is narrower than twice the margin); the first is 0 on an open path. A sample
+        nearer a boundary than the margin is never moved towards it, but not pushed off it
+        either: the local paths' widths, measured to the cones seen, are noisy, and with the
+        push (bounds ``width - margin`` below zero) fssim_thin's lap 1 hit 3 cones.
     """
     n = len(path.xy)
     if n < 3:

@@ -54,6 +54,14 @@ class CentrePath:
             return float(self.s[-1] + np.hypot(*(self.xy[0] - self.xy[-1])))
         return float(self.s[-1]) if len(self.s) else 0.0
 
+    def take(self, idx: np.ndarray) -> CentrePath:
+        """The open path through the samples ``idx`` (in order, wrapping round a closed
+        path), its arc length from the first of them."""
+        xy = self.xy[idx]
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        return CentrePath(xy, s, self.heading[idx], self.curvature[idx], self.width_left[idx],
+                          self.width_right[idx], closed=False)  # fmt: skip
+
 
 def _clean(
     cones_xy: np.ndarray, classes: np.ndarray, pose: tuple[float, float, float]

@@ -8,6 +8,11 @@ lateral offset of its cones, interpolated along the line between them (so a cone
 neighbouring stretch of track, nearer its own stretch's samples, never narrows this one). The
 minimum-curvature QP (fsai.planning.min_curvature) then moves the line within those widths less
 a margin. Colours are not needed: the side comes from the driven line.
+
+:func:`join_line` eases the car onto the raceline where lap 1 ends: the line shifted sideways
+through the car, the shift falling to zero along the next metres, instead of a step that pure
+pursuit would take at once (on eufs_hairpin the car, 0.9 m off the raceline at 9 m/s, overshot
+it into the first bend and hit a cone).
 """
 
 from __future__ import annotations
@@ -92,3 +97,33 @@ def lap_raceline(
     left, right = _side_widths(ref, cones_xy, config)
     ref = CentrePath(ref.xy, ref.s, ref.heading, ref.curvature, left, right, True)
     return min_curvature_path(ref, config.margin_m, config.ds_m)
+
+
+def join_line(
+    line: CentrePath, xy: tuple[float, float], length_m: float
+) -> tuple[CentrePath, float]:
+    """The closed ``line`` shifted sideways to pass through ``xy`` at the sample nearest it,
+    the shift falling to zero along the next ``length_m`` (half a cosine); the samples up to
+    5 m behind keep the whole shift, the rest of the lap none.
+
+    Returns the joined line (its heading and curvature from the shifted samples, its widths
+    less the shift) and the arc length (m) of the sample where the join starts.
+    """
+    j = int(np.argmin(np.hypot(line.xy[:, 0] - xy[0], line.xy[:, 1] - xy[1])))
+    normal = np.column_stack([-np.sin(line.heading), np.cos(line.heading)])
+    offset = float(np.dot(np.asarray(xy, dtype=np.float64) - line.xy[j], normal[j]))
+    total = line.length_m
+    u = (line.s - line.s[j] + 0.5 * total) % total - 0.5 * total  # signed, from the join
+    length = max(float(length_m), 1e-6)
+    weight = np.where(u < 0.0, 1.0, 0.5 * (1.0 + np.cos(np.pi * np.clip(u / length, 0.0, 1.0))))
+    weight = np.where(u < -5.0, 0.0, weight)
+    shift = offset * weight
+    moved = line.xy + shift[:, None] * normal
+    step = np.roll(moved, -1, axis=0) - moved
+    heading = np.arctan2(step[:, 1], step[:, 0])
+    ds = np.maximum(np.hypot(step[:, 0], step[:, 1]), 1e-6)
+    turn = np.angle(np.exp(1j * (np.roll(heading, -1) - heading)))
+    curvature = np.roll(turn / ds, 1)  # at each sample, from the chords either side
+    joined = CentrePath(moved, line.s.copy(), heading, curvature, line.width_left - shift,
+                        line.width_right + shift, closed=True)  # fmt: skip
+    return joined, float(line.s[j])
