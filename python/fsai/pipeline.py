@@ -49,6 +49,7 @@ from fsai.perception.stereo import CameraModel
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
 from fsai.planning.hairpin import HairpinConfig, HairpinPlanner
 from fsai.planning.min_curvature import min_curvature_path
+from fsai.planning.path import centre_path_of
 from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
 from fsai.sim.vehicle import VehicleCommand
 from fsai.slam import ConeSlam
@@ -196,20 +197,6 @@ def one_loop(xy: np.ndarray) -> np.ndarray:
     later = np.flatnonzero(s >= 0.5 * s[-1])
     end = later[int(np.argmin(np.hypot(*(xy[later] - xy[0]).T)))]
     return xy[:end]
-
-
-def centre_path_of(xy: np.ndarray, closed: bool) -> CentrePath:
-    """A CentrePath (arc length, heading, curvature) of a reference path given as points."""
-    pts = np.vstack([xy, xy[:1]]) if closed else xy
-    d = np.diff(pts, axis=0)
-    step = np.hypot(d[:, 0], d[:, 1])
-    s = np.concatenate([[0.0], np.cumsum(step)])[: len(xy)]
-    heading = np.arctan2(d[:, 1], d[:, 0])
-    heading = heading if closed else np.append(heading, heading[-1])
-    dh = np.diff(np.unwrap(np.append(heading, heading[0] if closed else heading[-1])))
-    curvature = dh / np.maximum(np.append(step, step[-1])[: len(xy)], 1e-6)
-    zeros = np.zeros(len(xy))
-    return CentrePath(xy, s, heading[: len(xy)], curvature[: len(xy)], zeros, zeros, closed)
 
 
 class Pipeline:

@@ -168,7 +168,9 @@ def _exit(path: CentrePath, last_tight: int, config: HairpinConfig) -> int:
 
 
 def _to_path(samples: np.ndarray) -> CentrePath:
-    """A candidate's samples as a CentrePath (its widths unknown: 1 m each side)."""
+    """A candidate's samples as a CentrePath (its widths unknown: 1 m each side), with the
+    arc's exact headings (``centre_path_of`` would take the chords': a little behind on the
+    arc, and a step in curvature where the arc meets a straight)."""
     xy, heading = samples[:, :2], samples[:, 2]
     step = np.hypot(*np.diff(xy, axis=0).T)
     keep = np.r_[True, step > 1e-6]

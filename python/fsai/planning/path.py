@@ -63,6 +63,20 @@ class CentrePath:
                           self.width_right[idx], closed=False)  # fmt: skip
 
 
+def centre_path_of(xy: np.ndarray, closed: bool) -> CentrePath:
+    """A CentrePath (arc length, heading, curvature) of a reference path given as points."""
+    pts = np.vstack([xy, xy[:1]]) if closed else xy
+    d = np.diff(pts, axis=0)
+    step = np.hypot(d[:, 0], d[:, 1])
+    s = np.concatenate([[0.0], np.cumsum(step)])[: len(xy)]
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    heading = heading if closed else np.append(heading, heading[-1])
+    dh = np.diff(np.unwrap(np.append(heading, heading[0] if closed else heading[-1])))
+    curvature = dh / np.maximum(np.append(step, step[-1])[: len(xy)], 1e-6)
+    zeros = np.zeros(len(xy))
+    return CentrePath(xy, s, heading[: len(xy)], curvature[: len(xy)], zeros, zeros, closed)
+
+
 def _clean(
     cones_xy: np.ndarray, classes: np.ndarray, pose: tuple[float, float, float]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from fsai.planning.min_curvature import min_curvature_path
-from fsai.planning.path import CentrePath
+from fsai.planning.path import CentrePath, centre_path_of
 from fsai.planning.smoothing import drop_close_knots, smooth
 
 
@@ -118,12 +118,7 @@ def join_line(
     weight = np.where(u < 0.0, 1.0, 0.5 * (1.0 + np.cos(np.pi * np.clip(u / length, 0.0, 1.0))))
     weight = np.where(u < -5.0, 0.0, weight)
     shift = offset * weight
-    moved = line.xy + shift[:, None] * normal
-    step = np.roll(moved, -1, axis=0) - moved
-    heading = np.arctan2(step[:, 1], step[:, 0])
-    ds = np.maximum(np.hypot(step[:, 0], step[:, 1]), 1e-6)
-    turn = np.angle(np.exp(1j * (np.roll(heading, -1) - heading)))
-    curvature = np.roll(turn / ds, 1)  # at each sample, from the chords either side
-    joined = CentrePath(moved, line.s.copy(), heading, curvature, line.width_left - shift,
-                        line.width_right + shift, closed=True)  # fmt: skip
+    moved = centre_path_of(line.xy + shift[:, None] * normal, closed=True)
+    joined = CentrePath(moved.xy, moved.s, moved.heading, moved.curvature,
+                        line.width_left - shift, line.width_right + shift, closed=True)  # fmt: skip
     return joined, float(line.s[j])
