@@ -642,7 +642,8 @@ class Pipeline:
                 heading = line.heading + math.atan2(odom_T_map[1, 0], odom_T_map[0, 0])
                 self._ref = (CentrePath(xy, line.s, heading, line.curvature, line.width_left,
                                         line.width_right, True), speeds)  # fmt: skip
-            self._path_t = self._t
+            if not self._local_here:  # there the local path's age counts (watchdog, hold)
+                self._path_t = self._t
             return
         if d.path_odom is None:
             self._ref = None
