@@ -54,14 +54,6 @@ class CentrePath:
             return float(self.s[-1] + np.hypot(*(self.xy[0] - self.xy[-1])))
         return float(self.s[-1]) if len(self.s) else 0.0
 
-    def take(self, idx: np.ndarray) -> CentrePath:
-        """The open path through the samples ``idx`` (in order, wrapping round a closed
-        path), its arc length from the first of them."""
-        xy = self.xy[idx]
-        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-        return CentrePath(xy, s, self.heading[idx], self.curvature[idx], self.width_left[idx],
-                          self.width_right[idx], closed=False)  # fmt: skip
-
 
 def centre_path_of(xy: np.ndarray, closed: bool) -> CentrePath:
     """A CentrePath (arc length, heading, curvature) of a reference path given as points."""
