@@ -461,35 +461,32 @@ class Pipeline:
         xy = self._raceline[0].xy
         return int(np.argmin(np.hypot(xy[:, 0] - mx, xy[:, 1] - my)))
 
-    def _update_local_here(self) -> None:
-        """In or out of a tight stretch of the raceline: coming out, the car joins the
-        raceline again from where it is; going in, the hairpin planner starts afresh."""
-        if self._tight is None or self._pose is None:
+    def _update_local_here(self, j: int) -> None:
+        """In or out of a tight stretch of the raceline (the car at its sample ``j``): coming
+        out, the car joins the raceline again from where it is; going in, the hairpin planner
+        starts afresh."""
+        if self._tight is None:
             return
-        p = self._pose
-        mx, my = self.slam.pose_in_map((p.x, p.y, p.yaw))[:2]
-        here = bool(self._tight[self._raceline_index(float(mx), float(my))])
+        here = bool(self._tight[j])
         if here and not self._local_here and self._hairpin is not None:
             self._hairpin.reset()
         if self._local_here and not here:
             self._join, self._joined = None, False
         self._local_here = here
 
-    def _raceline_in_map(self) -> CentrePath:
+    def _raceline_in_map(self, car_xy: tuple[float, float], j: int) -> CentrePath:
         """The raceline to drive (map frame): eased on from where the car was when lap 1
-        ended, until the car has passed the join."""
+        ended (or a tight stretch did), until the car has passed the join. The car is at
+        ``car_xy`` in map, nearest the raceline's sample ``j``."""
         assert self._raceline is not None
         line = self._raceline[0]
-        if self._joined or self._pose is None:
+        if self._joined:
             return line
-        p = self._pose
-        mx, my = self.slam.pose_in_map((p.x, p.y, p.yaw))[:2]
         if self._join is None:
-            self._join = join_line(line, (float(mx), float(my)), self.config.raceline_join_m)
+            self._join = join_line(line, car_xy, self.config.raceline_join_m)
             if self._hairpin is not None:
                 self._hairpin.reset()  # lap 1's arc, if one is kept, is not on the raceline
         joined, s0 = self._join
-        j = self._raceline_index(mx, my)
         past = (float(line.s[j]) - s0) % line.length_m
         if self.config.raceline_join_m <= past < 0.5 * line.length_m:
             self._joined, self._join = True, None
@@ -630,8 +627,13 @@ class Pipeline:
         lap 1 of a multi-lap mission the raceline does (moved from map into odom)."""
         if d.path_odom is None and self._raceline is not None:
             # moved again only when the correction changed (at most once a scan)
-            self._update_local_here()
-            line = self._raceline_in_map()
+            line = self._raceline[0]
+            if self._pose is not None:
+                p = self._pose
+                mx, my = (float(v) for v in self.slam.pose_in_map((p.x, p.y, p.yaw))[:2])
+                j = self._raceline_index(mx, my)
+                self._update_local_here(j)
+                line = self._raceline_in_map((mx, my), j)
             joining = self._join[1] if self._join is not None else None
             key = ("raceline", joining, *np.asarray(self.slam.map_T_odom, dtype=float).tolist())
             if key != self._ref_key or self._ref is None:

@@ -20,6 +20,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from fsai.frames import planar_transform
+from fsai.slam.export import colour_word
 from fsai.viz import foxglove_schemas as fx
 
 TOPICS: dict[str, str] = {
@@ -37,8 +38,6 @@ TOPICS: dict[str, str] = {
 COLOUR_RGBA = {"blue": (0.1, 0.3, 0.9, 1.0), "yellow": (0.95, 0.8, 0.0, 1.0),
                "orange": (1.0, 0.5, 0.0, 1.0), "big_orange": (0.9, 0.2, 0.1, 1.0),
                "unknown": (0.5, 0.5, 0.5, 1.0)}  # fmt: skip
-# the detector's and the fusion's class ids (0 orange, 1 yellow, 2 blue, 3 big orange, 4 unknown)
-CLASS_NAMES = ("orange", "yellow", "blue", "big_orange", "unknown")
 
 
 class McapLog:
@@ -147,8 +146,7 @@ class McapLog:
 
     def _write_fused(self, t: float, fused: np.ndarray) -> None:
         xy = np.column_stack([fused["x"], fused["y"]]).astype(np.float64)
-        names = [CLASS_NAMES[c] if 0 <= c < len(CLASS_NAMES) else "unknown"
-                 for c in fused["class_id"].tolist()]  # fmt: skip
+        names = [colour_word(c) for c in fused["class_id"].tolist()]
         rgba = np.array([COLOUR_RGBA[n] for n in names]).reshape(-1, 4)
         heights = np.array([0.505 if n == "big_orange" else 0.325 for n in names])
         entity = fx.cones_entity(t, "base_link", "fused", xy, rgba, lifetime_s=0.1,
