@@ -173,14 +173,20 @@ def test_the_raceline_s_bends_tighter_than_the_car_are_left_to_the_local_planner
     p = Pipeline(make_mission("trackdrive"))
     tight = p._tight_stretches(line)
     cfg = p.config
+    # from 12 m before each half circle to 4 m after it, and nowhere else (the straights are
+    # 30 m, each half circle 2.4 pi m; a metre of slack at each end of a window, where the
+    # chords' curvature blurs the bend's ends)
+    s, half, total = line.s, 2.4 * math.pi, line.length_m
+    bends = [(30.0, 30.0 + half), (60.0 + half, 60.0 + 2 * half)]
+    inside = np.zeros(len(s), dtype=bool)
+    outside = np.ones(len(s), dtype=bool)
+    for start, end in bends:
+        from_start = (s - (start - cfg.raceline_tight_before_m)) % total
+        span = end - start + cfg.raceline_tight_before_m + cfg.raceline_tight_after_m
+        inside |= (from_start > 1.0) & (from_start < span - 1.0)
+        outside &= (from_start > span + 1.0) & (from_start < total - 1.0)
+    assert tight[inside].all() and not tight[outside].any()
     x, y = line.xy[:, 0], line.xy[:, 1]
-    # from 12 m before each half circle to 4 m after it, and nowhere else
-    expect = ((y < 1e-6) & (x >= 30.0 - cfg.raceline_tight_before_m)) | (x > 30.0)
-    expect |= (y < 4.8 - 1e-6) & (x < 0.0)  # the other half circle
-    expect |= (np.abs(y - 4.8) < 1e-6) & (x >= 30.0 - cfg.raceline_tight_after_m - 0.3)
-    expect |= (np.abs(y - 4.8) < 1e-6) & (x <= cfg.raceline_tight_before_m)
-    expect |= (y < 1e-6) & (x <= cfg.raceline_tight_after_m + 0.3)
-    assert np.mean(tight == expect) > 0.97
     assert not tight[(np.abs(y) < 1e-6) & (x > 6.0) & (x < 16.0)].any()  # the straights: raceline
     assert not p._tight_stretches(_stadium(radius_m=8.0)).any()  # the car steers 1 / 8 m
     # in such a stretch the local planner's path is the one driven, else the raceline
