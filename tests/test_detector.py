@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from fsai.config import ConfigError
+from fsai.perception.camera import detect_with_hints
 from fsai.perception.detector import (
     DETECTION_DTYPE,
     ConeDetector,
@@ -195,6 +196,23 @@ def test_configured_thresholds_and_overrides(tmp_path: Path) -> None:
     assert len(det.detect(IMAGE, confidence_threshold=0.05)) == 2
     loose = ConeDetector(dataclasses.replace(CONFIG, iou_threshold=0.9), model_path=path)
     assert len(loose.detect(IMAGE)) == 2
+
+
+def test_faint_boxes_come_apart_as_colour_hints(tmp_path: Path) -> None:
+    raw = yolo_rows(
+        [(100, 100, 20, 20), (300, 100, 20, 20), (400, 100, 20, 20), (500, 100, 20, 20)],
+        [1, 2, 1, 0],
+        [0.9, 0.25, 0.1, 0.03],
+    )
+    det = ConeDetector(CONFIG, model_path=constant_model(tmp_path / "m.onnx", raw))
+    strong, hints = detect_with_hints(det, IMAGE, 0.05)
+    np.testing.assert_array_equal(strong, det.detect(IMAGE))  # the same boxes as without
+    assert [int(c) for c in strong["class_id"]] == [1]
+    assert [int(c) for c in hints["class_id"]] == [2, 1]  # 0.25 is not above 0.25; 0.03 < 0.05
+    assert hints.dtype == DETECTION_DTYPE
+    for off in (None, 0.25, 0.5):
+        strong, hints = detect_with_hints(det, IMAGE, off)
+        assert len(strong) == 1 and len(hints) == 0
 
 
 def test_a_model_of_other_classes_is_refused(tmp_path: Path) -> None:

@@ -240,3 +240,61 @@ def test_nan_and_bad_shapes(cam: CameraModel):
         lidar_rows(lidar, ids=np.arange(5))
     with pytest.raises(ValueError):
         ConeFusion(CameraModel(K, 0.12, np.full((4, 4), np.nan), 640, 360))
+
+
+# ------------------------------------------------------------------ colour hints
+
+
+def faint(boxes: np.ndarray, confidence: float = 0.1) -> np.ndarray:
+    """The boxes as the detector's faint ones (below its camera-cone threshold)."""
+    out = boxes.copy()
+    out["confidence"] = confidence
+    return out
+
+
+def test_a_faint_box_colours_a_lidar_cone_no_camera_cone_matched(cam: CameraModel):
+    fusion = ConeFusion(cam)
+    truth = [(13.0, 1.6, BLUE), (14.0, -1.6, YELLOW)]
+    lidar = lidar_cones([(x, y) for x, y, _ in truth], ids=[3, 4])
+    fused = fusion.fuse(lidar, [], hints=faint(boxes_of(cam, truth[::-1])))
+    assert [int(c) for c in fused["class_id"]] == [BLUE, YELLOW]
+    assert all(fused["source"] == SOURCE_LIDAR) and all(fused["camera_index"] == -1)
+    assert fusion.stats["hinted"] == 2
+    assert fused["confidence"] == pytest.approx([0.9, 0.9], rel=1e-6)  # a box was seen
+    assert fusion.colour_votes(3)[BLUE] > 0.0  # the hint voted
+    # the positions stay the LiDAR's
+    np.testing.assert_allclose(fused["x"], [13.0, 14.0], atol=1e-6)
+
+
+def test_hints_never_make_cones_nor_override_a_camera_cone(cam: CameraModel):
+    fusion = ConeFusion(cam)
+    # a hint where no LiDAR cone is: dropped, not a camera-only cone
+    assert len(fusion.fuse(lidar_cones([]), [], hints=faint(boxes_of(cam, [(9, 1, BLUE)])))) == 0
+    # a LiDAR cone matched by a camera cone keeps the camera cone's class
+    lidar = lidar_cones([(8.0, -1.5)])
+    cones = camera_cones(cam, [(8.0, -1.5, YELLOW)])
+    fused = fusion.fuse(lidar, cones, hints=faint(boxes_of(cam, [(8.0, -1.5, BLUE)])))
+    assert int(fused["class_id"][0]) == YELLOW and fused["source"][0] == SOURCE_BOTH
+    assert fusion.stats["hinted"] == 0
+
+
+def test_hints_below_the_minimum_or_off_the_cone_are_ignored(cam: CameraModel):
+    fusion = ConeFusion(cam)
+    lidar = lidar_cones([(12.0, 1.5)])
+    too_faint = faint(boxes_of(cam, [(12.0, 1.5, BLUE)]), confidence=0.01)
+    assert int(fusion.fuse(lidar, [], hints=too_faint)["class_id"][0]) == UNKNOWN
+    beside = faint(boxes_of(cam, [(12.0, 0.5, BLUE)]))  # a box 1 m to the side
+    fused = fusion.fuse(lidar, [], hints=beside)
+    assert int(fused["class_id"][0]) == UNKNOWN and fusion.stats["hinted"] == 0
+
+
+def test_bad_hints_are_clear_errors(cam: CameraModel):
+    fusion = ConeFusion(cam)
+    with pytest.raises(TypeError):
+        fusion.fuse(lidar_cones([]), [], hints=np.zeros((2, 6)))
+    with pytest.raises(ValueError):
+        fusion.fuse(lidar_cones([]), [], hints=np.zeros(2, [("x1", "f4"), ("y1", "f4")]))
+    nan = faint(boxes_of(cam, [(10.0, 1.0, BLUE)]))
+    nan["x1"] = np.nan
+    fused = fusion.fuse(lidar_cones([(10.0, 1.0)]), [], hints=nan)
+    assert int(fused["class_id"][0]) == UNKNOWN

@@ -32,6 +32,7 @@ using Rows = py::array_t<double, py::array::c_style | py::array::forcecast>;
 constexpr py::ssize_t kLidarColumns = 8;    // x, y, var_x, var_y, cov_xy, confidence, size, id
 constexpr py::ssize_t kCameraColumns = 12;  // x1, y1, x2, y2, x, y, var_x, var_y, cov_xy,
                                             // depth, confidence, class_id
+constexpr py::ssize_t kHintColumns = 6;     // x1, y1, x2, y2, confidence, class_id
 
 // One row of the fused cones array.
 struct FusedRecord {
@@ -97,6 +98,19 @@ std::vector<CameraCone> camera_cones(const py::object& obj) {
   return out;
 }
 
+std::vector<fusion::BoxHint> box_hints(const py::object& obj) {
+  const Rows a = rows_of(obj, kHintColumns, "hints");
+  const auto r = a.unchecked<2>();
+  std::vector<fusion::BoxHint> out(static_cast<std::size_t>(a.shape(0)));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+    fusion::BoxHint& h = out[static_cast<std::size_t>(i)];
+    h.box << r(i, 0), r(i, 1), r(i, 2), r(i, 3);
+    h.confidence = r(i, 4);
+    h.class_id = static_cast<int>(r(i, 5));
+  }
+  return out;
+}
+
 py::array_t<FusedRecord> to_array(const std::vector<FusedCone>& cones) {
   py::array_t<FusedRecord> out(static_cast<py::ssize_t>(cones.size()));
   auto rec = out.mutable_unchecked<1>();
@@ -146,6 +160,7 @@ py::dict stats_to_dict(const fusion::FusionStats& s) {
   d["lidar_only"] = s.lidar_only;
   d["camera_only"] = s.camera_only;
   d["camera_duplicates"] = s.camera_duplicates;
+  d["hinted"] = s.hinted;
   d["brightness"] = s.brightness;
   d["light_factor"] = s.light_factor;
   d["depth_correction"] = s.depth_correction;
@@ -186,8 +201,9 @@ void define_configs(py::module_& m) {
   py::class_<ColourHistoryConfig>(m, "ColourHistoryConfig")
       .def(py::init<>()) FSAI_FIELD(ColourHistoryConfig, vote_range_m)
           FSAI_FIELD(ColourHistoryConfig, max_votes) FSAI_FIELD(ColourHistoryConfig, min_votes)
-              FSAI_FIELD(ColourHistoryConfig, min_share)
-                  FSAI_FIELD(ColourHistoryConfig, max_tracks);
+              FSAI_FIELD(ColourHistoryConfig, min_share) FSAI_FIELD(ColourHistoryConfig, max_tracks)
+                  FSAI_FIELD(ColourHistoryConfig, hint_min_confidence)
+                      FSAI_FIELD(ColourHistoryConfig, hint_box_gate);
   py::class_<FusionConfig>(m, "FusionConfig")
       .def(py::init<>()) FSAI_FIELD(FusionConfig, association) FSAI_FIELD(FusionConfig, weights)
           FSAI_FIELD(FusionConfig, depth_correction) FSAI_FIELD(FusionConfig, colour);
@@ -250,15 +266,19 @@ void define_fusion(py::module_& m) {
            py::arg("config") = fusion::FusionConfig{})
       .def(
           "fuse",
-          [](ConeFusion& self, const py::object& lidar, const py::object& camera,
-             double brightness) {
-            return to_array(self.fuse(lidar_cones(lidar), camera_cones(camera), brightness));
+          [](ConeFusion& self, const py::object& lidar, const py::object& camera, double brightness,
+             const py::object& hints) {
+            const std::vector<fusion::BoxHint> boxes =
+                hints.is_none() ? std::vector<fusion::BoxHint>{} : box_hints(hints);
+            return to_array(self.fuse(lidar_cones(lidar), camera_cones(camera), brightness, boxes));
           },
           py::arg("lidar"), py::arg("camera"), py::arg("brightness") = -1.0,
+          py::arg("hints") = py::none(),
           "lidar (N, 8): x, y, var_x, var_y, cov_xy, confidence, size_class, track_id (-1 none); "
           "camera (M, 12): x1, y1, x2, y2, x, y, var_x, var_y, cov_xy, depth, confidence, "
-          "class_id; all in base_link (m) and image pixels. brightness < 0: no image. Returns a "
-          "FUSED_DTYPE array.")
+          "class_id; all in base_link (m) and image pixels. brightness < 0: no image. hints "
+          "(K, 6) or None: x1, y1, x2, y2, confidence, class_id of the boxes below the camera "
+          "cones' threshold (they only colour LiDAR cones). Returns a FUSED_DTYPE array.")
       .def(
           "associate",
           [](const ConeFusion& self, const py::object& lidar, const py::object& camera) {

@@ -98,7 +98,10 @@ double ConeFusion::lidar_weight(const LidarCone& cone) const {
 }
 
 CameraCone ConeFusion::corrected(const CameraCone& c) const {
-  if (!config_.depth_correction.enabled || depth_correction_ == 1.0) return c;
+  const DepthCorrectionConfig& d = config_.depth_correction;
+  if (!d.enabled || depth_correction_ == 1.0) return c;
+  // learnt from pairs up to max_depth_m: not stretched to depths beyond them
+  if (!(c.depth_m <= d.max_depth_m)) return c;
   CameraCone out = c;
   const Eigen::Vector2d origin = projector_.origin_base().head<2>();
   // a depth scaled along the pixel's ray scales the ground point's offset from the camera
@@ -119,15 +122,20 @@ ConeFusion::LidarView ConeFusion::view_of(const LidarCone& l) const {
   return v;
 }
 
+double ConeFusion::box_offset(const LidarView& l, const Eigen::Vector4d& box) const {
+  const double margin = config_.association.box_margin_px;
+  // box edges to the intrinsics' pixel centres: pixel i spans [i, i + 1), its centre is i
+  const double bu = 0.5 * (box[0] + box[2]) - 0.5;
+  const double bv = 0.5 * (box[1] + box[3]) - 0.5;
+  const double hw = 0.5 * std::abs(box[2] - box[0]) + margin;
+  const double hh = 0.5 * std::abs(box[3] - box[1]) + margin;
+  const Eigen::Vector2d& px = l.centre.pixel;
+  return std::hypot((px.x() - bu) / hw, (px.y() - bv) / hh);
+}
+
 double ConeFusion::pair_cost(const LidarView& l, const CameraCone& c) const {
   const AssociationConfig& a = config_.association;
-  // box edges to the intrinsics' pixel centres: pixel i spans [i, i + 1), its centre is i
-  const double bu = 0.5 * (c.box[0] + c.box[2]) - 0.5;
-  const double bv = 0.5 * (c.box[1] + c.box[3]) - 0.5;
-  const double hw = 0.5 * std::abs(c.box[2] - c.box[0]) + a.box_margin_px;
-  const double hh = 0.5 * std::abs(c.box[3] - c.box[1]) + a.box_margin_px;
-  const Eigen::Vector2d& px = l.centre.pixel;
-  const double e = std::hypot((px.x() - bu) / hw, (px.y() - bv) / hh);
+  const double e = box_offset(l, c.box);
   if (!(e <= a.box_gate)) return kForbidden;
   double dz2 = 0.0;
   if (std::isfinite(c.depth_m)) {
@@ -163,6 +171,41 @@ std::vector<int> ConeFusion::match(const std::vector<LidarView>& views,
     for (std::size_t j = 0; j < camera.size(); ++j) {
       const bool ok = views[i].usable && finite(camera[j]);
       cost(i, j) = ok ? pair_cost(views[i], fixed[j]) : kForbidden;
+    }
+  }
+  return solve_assignment(cost, kForbidden);
+}
+
+std::vector<int> ConeFusion::match_hints(const std::vector<LidarView>& views,
+                                         const std::vector<int>& matched,
+                                         const std::vector<CameraCone>& camera,
+                                         const std::vector<BoxHint>& hints) const {
+  const AssociationConfig& a = config_.association;
+  const ColourHistoryConfig& h = config_.colour;
+  std::vector<int> out(views.size(), -1);
+  if (hints.empty()) return out;
+  // a hint on a cone a camera cone already boxed is a second box of that cone, not another
+  std::vector<char> usable(hints.size(), 0);
+  for (std::size_t k = 0; k < hints.size(); ++k) {
+    const BoxHint& hint = hints[k];
+    bool ok = hint.box.allFinite() && hint.confidence >= h.hint_min_confidence &&
+              hint.class_id >= 0 && hint.class_id < kNumClasses;
+    for (std::size_t i = 0; ok && i < matched.size(); ++i) {
+      if (matched[i] >= 0 && box_iou(hint.box, camera[matched[i]].box) >= a.duplicate_iou) {
+        ok = false;
+      }
+    }
+    usable[k] = ok ? 1 : 0;
+  }
+  Eigen::MatrixXd cost = Eigen::MatrixXd::Constant(views.size(), hints.size(), kForbidden);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    if (matched[i] >= 0 || !views[i].usable || !views[i].centre.in_image) continue;
+    for (std::size_t k = 0; k < hints.size(); ++k) {
+      if (!usable[k]) continue;
+      const double e = box_offset(views[i], hints[k].box);
+      if (!(e <= h.hint_box_gate)) continue;
+      const double agreement = 1.0 - views[i].confidence * clamp01(hints[k].confidence);
+      cost(i, k) = a.weight_pixel * e * e + a.weight_confidence * agreement;
     }
   }
   return solve_assignment(cost, kForbidden);
@@ -258,7 +301,8 @@ std::array<double, kNumClasses> ConeFusion::colour_votes(int track_id) const {
 }
 
 std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
-                                        const std::vector<CameraCone>& camera, double brightness) {
+                                        const std::vector<CameraCone>& camera, double brightness,
+                                        const std::vector<BoxHint>& hints) {
   ++frame_;
   const WeightConfig& w = config_.weights;
   const double light = light_factor(brightness);
@@ -268,6 +312,7 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
 
   const std::vector<LidarView> views = views_of(lidar);
   const std::vector<int> matched = match(views, camera);
+  const std::vector<int> hinted = match_hints(views, matched, camera, hints);
   std::vector<char> camera_used(camera.size(), 0);
   std::vector<FusedCone> out;
   out.reserve(lidar.size() + camera.size());
@@ -296,6 +341,21 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
       vote(l, c, light);
       f.class_id = class_of(l, c.class_id, f.colour_share);
       ++stats_.matched;
+    } else if (hinted[i] >= 0) {
+      // a box too faint for a camera cone, on a cone the LiDAR vouches for: its colour only
+      const BoxHint& hint = hints[hinted[i]];
+      CameraCone box;
+      box.box = hint.box;
+      box.confidence = hint.confidence;
+      box.class_id = hint.class_id;
+      f.xy = l.xy;
+      f.covariance = l.covariance;
+      f.confidence = clamp01(l.confidence);
+      f.source = Source::kLidarOnly;
+      vote(l, box, light);
+      f.class_id = class_of(l, hint.class_id, f.colour_share);
+      ++stats_.lidar_only;
+      ++stats_.hinted;
     } else {
       f.xy = l.xy;
       f.covariance = l.covariance;

@@ -41,6 +41,14 @@ struct CameraCone {
   int class_id = kUnknown;
 };
 
+// A colour hint: a box the detector scored below its camera-cone threshold (pixels as
+// CameraCone's box), with its class and score. It has no depth: only the box counts.
+struct BoxHint {
+  Eigen::Vector4d box = Eigen::Vector4d::Zero();
+  double confidence = 0.0;
+  int class_id = kUnknown;
+};
+
 enum class Source : std::int32_t { kLidarOnly = 0, kCameraOnly = 1, kBoth = 2 };
 
 struct FusedCone {
@@ -62,6 +70,7 @@ struct FusionStats {
   int lidar_only = 0;
   int camera_only = 0;
   int camera_duplicates = 0;  // unmatched boxes dropped as second boxes of a matched cone
+  int hinted = 0;             // LiDAR cones no camera cone matched, coloured by a hint box
   double brightness = -1.0;   // the image's, or -1 when none was given
   double light_factor = 1.0;
   double depth_correction = 1.0;
@@ -82,9 +91,12 @@ class ConeFusion {
 
   // One frame: the LiDAR cones and the camera cones at the same time and pose. brightness:
   // image_brightness of the frame's image, or a negative value for none (full camera weight).
-  // Cones with non-finite positions are skipped (they appear in no output).
+  // Cones with non-finite positions are skipped (they appear in no output). hints: boxes
+  // below the camera cones' threshold, matched (Hungarian, pixel gate) to the LiDAR cones in
+  // view that no camera cone matched; a matched hint gives its cone a colour vote and class.
   std::vector<FusedCone> fuse(const std::vector<LidarCone>& lidar,
-                              const std::vector<CameraCone>& camera, double brightness);
+                              const std::vector<CameraCone>& camera, double brightness,
+                              const std::vector<BoxHint>& hints = {});
 
   // The association alone: for each LiDAR cone, the camera cone matched to it or -1.
   std::vector<int> associate(const std::vector<LidarCone>& lidar,
@@ -122,6 +134,10 @@ class ConeFusion {
   std::vector<int> match(const std::vector<LidarView>& views,
                          const std::vector<CameraCone>& camera) const;
   double pair_cost(const LidarView& l, const CameraCone& c) const;
+  double box_offset(const LidarView& l, const Eigen::Vector4d& box) const;
+  std::vector<int> match_hints(const std::vector<LidarView>& views, const std::vector<int>& matched,
+                               const std::vector<CameraCone>& camera,
+                               const std::vector<BoxHint>& hints) const;
   CameraCone corrected(const CameraCone& c) const;
   void update_depth_correction(const LidarCone& l, const CameraCone& c);
   void vote(const LidarCone& l, const CameraCone& c, double light);

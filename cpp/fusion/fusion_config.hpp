@@ -59,19 +59,24 @@ struct WeightConfig {
 // Online estimate of the camera's depth bias: lidar depth / camera depth of matched pairs.
 struct DepthCorrectionConfig {
   bool enabled = true;
-  double gain = 0.05;        // per pair, on the log of the ratio
-  double min_depth_m = 2.0;  // pairs used: LiDAR depth within these
-  double max_depth_m = 20.0;
-  double max_ratio = 1.3;  // a pair whose ratio is further from 1 is an outlier (and the clamp)
+  double gain = 0.05;         // per pair, on the log of the ratio
+  double min_depth_m = 2.0;   // pairs used: LiDAR depth within these; camera depths beyond
+  double max_depth_m = 20.0;  // max_depth_m are not corrected (the ratio was not learnt there)
+  double max_ratio = 1.3;     // a pair whose ratio is further from 1 is an outlier (and the clamp)
 };
 
 // Per-track colour votes (LiDAR track ids), so that a cone keeps its colour frame to frame.
 struct ColourHistoryConfig {
   double vote_range_m = 6.0;  // vote weight = c_cam light / (1 + (r / vote_range)^2)
   double max_votes = 10.0;    // the total is rescaled to this when it grows past it
-  double min_votes = 0.05;    // a decided colour needs this much weight ...
+  double min_votes = 0.01;    // a decided colour needs this much weight ...
   double min_share = 0.6;     // ... and this share of it
   int max_tracks = 4096;      // the oldest-seen tracks are forgotten beyond this
+  // Colour hints: the detector's boxes scored below its threshold for camera cones. They only
+  // colour LiDAR cones that no camera cone matched (the LiDAR vouches for the cone, the box
+  // gives its colour); a hint that matches no LiDAR cone is dropped, not a camera-only cone.
+  double hint_min_confidence = 0.05;  // hints scored below this are ignored
+  double hint_box_gate = 1.0;         // normalised offset from the hint box's centre (1: edge)
 };
 
 struct FusionConfig {

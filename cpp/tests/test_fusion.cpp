@@ -264,6 +264,13 @@ TEST_F(FusionTest, DepthCorrectionLearnsTheCamerasBias) {
   }
   EXPECT_NEAR(fusion.depth_correction(), 1.0 / 0.9, 0.01);
   EXPECT_EQ(fusion.stats().matched, 3);
+  // camera-only cones: corrected within the depths it was learnt on, left as is beyond them
+  const CameraCone near = camera_cone(cam(), {12.0, 1.0}, kBlue, 1.0 / 0.9);
+  const CameraCone far = camera_cone(cam(), {27.0, 1.0}, kBlue, 1.0 / 0.9);
+  const std::vector<FusedCone> fused = fusion.fuse({}, {near, far}, -1.0);
+  ASSERT_EQ(fused.size(), 2u);
+  EXPECT_NEAR(fused[0].xy.x(), 12.0, 0.1);
+  EXPECT_NEAR(fused[1].xy.x(), far.xy.x(), 1e-12);
 }
 
 TEST_F(FusionTest, NonFiniteConesAreSkipped) {
@@ -294,6 +301,66 @@ TEST_F(FusionTest, ALargeLidarConeIsLargeOrangeWhateverTheBoxSays) {
       fusion.fuse({big}, {camera_cone(cam(), {9.0, 2.0}, kYellow)}, -1.0);
   EXPECT_EQ(fused.at(0).class_id, kLargeOrange);
   EXPECT_EQ(fusion.fuse({big}, {}, -1.0).at(0).class_id, kLargeOrange);
+}
+
+BoxHint hint_of(const CameraCone& c, double confidence = 0.1) {
+  BoxHint h;
+  h.box = c.box;
+  h.confidence = confidence;
+  h.class_id = c.class_id;
+  return h;
+}
+
+TEST_F(FusionTest, AFaintBoxColoursOnlyALidarConeNoCameraConeMatched) {
+  const std::vector<LidarCone> lidar = {lidar_cone(13.0, 1.5, 1), lidar_cone(8.0, -1.5, 2)};
+  const CameraCone near = camera_cone(cam(), {8.0, -1.5}, kYellow);
+  const std::vector<BoxHint> hints = {hint_of(camera_cone(cam(), {13.0, 1.5}, kBlue)),
+                                      hint_of(camera_cone(cam(), {8.0, -1.5}, kBlue)),
+                                      hint_of(camera_cone(cam(), {20.0, -3.0}, kBlue))};
+  const std::vector<FusedCone> fused = fusion.fuse(lidar, {near}, -1.0, hints);
+  ASSERT_EQ(fused.size(), 2u);  // the hint with no LiDAR cone makes no cone
+  EXPECT_EQ(fused[0].class_id, kBlue);
+  EXPECT_EQ(fused[0].source, Source::kLidarOnly);
+  EXPECT_EQ(fused[0].camera_index, -1);
+  EXPECT_NEAR(fused[0].confidence, 0.9, 1e-12);
+  EXPECT_NEAR(fused[0].xy.x(), 13.0, 1e-12);
+  EXPECT_GT(fusion.colour_votes(1)[kBlue], 0.0);
+  EXPECT_EQ(fused[1].class_id, kYellow);  // the camera cone's, not the second box's
+  EXPECT_EQ(fused[1].source, Source::kBoth);
+  EXPECT_EQ(fusion.stats().hinted, 1);
+}
+
+TEST_F(FusionTest, ASecondBoxOnAMatchedConeIsNoHintForItsNeighbour) {
+  // cone b stands just behind a: a's second (faint, other class) box covers b's projection
+  const std::vector<LidarCone> lidar = {lidar_cone(10.0, 1.0), lidar_cone(10.6, 1.0)};
+  const CameraCone a = camera_cone(cam(), {10.0, 1.0}, kYellow);
+  BoxHint second = hint_of(a);
+  second.class_id = kBlue;
+  const std::vector<FusedCone> fused = fusion.fuse(lidar, {a}, -1.0, {second});
+  ASSERT_EQ(fused.size(), 2u);
+  EXPECT_EQ(fused[0].class_id, kYellow);
+  EXPECT_EQ(fused[1].class_id, kUnknown);
+  EXPECT_EQ(fusion.stats().hinted, 0);
+  // the same box with no camera cone on a: it colours one of the two, not both
+  const std::vector<FusedCone> alone = fusion.fuse(lidar, {}, -1.0, {second});
+  EXPECT_EQ(fusion.stats().hinted, 1);
+  EXPECT_EQ(alone[0].class_id, kBlue);
+}
+
+TEST_F(FusionTest, HintsTooFaintOffTheConeOrNotFiniteAreIgnored) {
+  const std::vector<LidarCone> lidar = {lidar_cone(12.0, 1.5)};
+  BoxHint too_faint = hint_of(camera_cone(cam(), {12.0, 1.5}, kBlue), 0.01);
+  BoxHint beside = hint_of(camera_cone(cam(), {12.0, 0.5}, kBlue));
+  BoxHint bad = hint_of(camera_cone(cam(), {12.0, 1.5}, kBlue));
+  bad.box[2] = std::nan("");
+  BoxHint no_class = hint_of(camera_cone(cam(), {12.0, 1.5}, kBlue));
+  no_class.class_id = 7;
+  for (const BoxHint& h : {too_faint, beside, bad, no_class}) {
+    const std::vector<FusedCone> fused = fusion.fuse(lidar, {}, -1.0, {h});
+    ASSERT_EQ(fused.size(), 1u);
+    EXPECT_EQ(fused[0].class_id, kUnknown);
+    EXPECT_EQ(fusion.stats().hinted, 0);
+  }
 }
 
 TEST(Fusion, OrangeClassesFollowTheLidarSize) {

@@ -245,8 +245,12 @@ class Pipeline:
         self.camera_stage: CameraConeStage | None = None
         self.fusion: ConeFusion | None = None
         if camera is not None:
-            self.camera_stage = CameraConeStage(camera, use_stereo=self.config.camera_stereo)
             self.fusion = ConeFusion(camera)
+            self.camera_stage = CameraConeStage(
+                camera,
+                use_stereo=self.config.camera_stereo,
+                hint_threshold=self.fusion.config.colour.hint_min_confidence,
+            )
             self._stale_s["camera"] = self.config.camera_stale_s
         self._last = {name: 0.0 for name in self._stale_s}
         self._t = 0.0
@@ -394,7 +398,7 @@ class Pipeline:
         c, s = math.cos(p.yaw), math.sin(p.yaw)
         dx, dy = tracks["x_odom"] - p.x, tracks["y_odom"] - p.y
         tracks["x"], tracks["y"] = c * dx + s * dy, -s * dx + c * dy  # base_link now
-        fused = self.fusion.fuse(tracks, frame.cones, image=frame.image)
+        fused = self.fusion.fuse(tracks, frame.cones, image=frame.image, hints=frame.hints)
         self.info.fused = fused
         for tid, cls in zip(fused["track_id"].tolist(), fused["class_id"].tolist(), strict=True):
             if tid >= 0 and cls != UNKNOWN_CLASS:

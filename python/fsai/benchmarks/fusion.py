@@ -48,6 +48,7 @@ from fsai.benchmarks.lidar import pin_to_one_core
 from fsai.benchmarks.stereo import CLASS_OF_COLOUR, FRAME_RATE_HZ, drive_poses
 from fsai.frames import planar_transform
 from fsai.msgs import PointCloud
+from fsai.perception.camera import detect_with_hints
 from fsai.perception.cone_depth import CameraCone, ConeDepthEstimator, load_cone_depth_config
 from fsai.perception.detector import ConeDetector
 from fsai.perception.evaluation import (
@@ -394,13 +395,14 @@ def run_drive(
         left, right = cap.images.left, cap.images.right
         cones = stack.lidar.detect(frame.cloud)
         tracks = tracker.update(cones, odom_T_base, confirmed_only=True).tracks
-        detections = stack.detector.detect(left)
+        hint_threshold = None if fusion is None else fusion.config.colour.hint_min_confidence
+        detections, hints = detect_with_hints(stack.detector, left, hint_threshold)
         depth = stack.stereo.depth(left, right)
         camera_cones = estimator.update(detections, depth, stamp, odom_T_base=odom_T_base)
         outputs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         if fusion is not None:
             t1 = time.perf_counter()
-            fused = fusion.fuse(tracks, camera_cones, image=left)
+            fused = fusion.fuse(tracks, camera_cones, image=left, hints=hints)
             tally.fuse_ms.append(1e3 * (time.perf_counter() - t1))
             outputs["fused"] = (_cone_xy(fused), fused["class_id"].astype(np.int64))
         tally.frame_ms.append(1e3 * (time.perf_counter() - t0))

@@ -38,13 +38,19 @@ weights:  # P = (P_cam w_cam + P_lidar w_lidar) / (w_cam + w_lidar), the covaria
 depth_correction:  # the camera's depth bias, LiDAR depth / camera depth of matched pairs, online
   enabled: true
   gain: 0.05  # per pair, on the log of the ratio
-  min_depth_m: 2.0  # pairs used: LiDAR depth within these
-  max_depth_m: 20.0
+  min_depth_m: 2.0  # pairs used: LiDAR depth within these; a camera depth beyond max_depth_m
+  max_depth_m: 20.0  # is left as it is (the ratio was not learnt there)
   max_ratio: 1.3  # a pair further from 1 is an outlier; also the correction's clamp
 
 colour:  # per-track colour votes (LiDAR track ids)
   vote_range_m: 6.0  # a vote's weight = c_cam light / (1 + (r / vote_range_m)^2)
   max_votes: 10.0  # the total is rescaled to this when it grows past it
-  min_votes: 0.05  # a decided colour needs this much weight ...
+  min_votes: 0.01  # a decided colour needs this much weight ...
   min_share: 0.6  # ... and this share of it
   max_tracks: 4096  # the longest-unseen tracks are forgotten beyond this
+  # Colour hints: the detector's boxes scored below its camera-cone threshold (detector.yaml).
+  # They only colour LiDAR cones no camera cone matched, within this normalised offset of the
+  # box (1: its edge, with box_margin_px); a hint that matches no LiDAR cone is dropped. The
+  # camera stage runs the detector down to hint_min_confidence for them.
+  hint_min_confidence: 0.05
+  hint_box_gate: 1.0

@@ -9,7 +9,8 @@ colour from the camera. The camera's weight falls with range and in low light (t
 luma), so the LiDAR leads for position at range; a LiDAR-only cone keeps colour unknown (unless
 its track's colour votes say otherwise) and, where the camera should have seen it, a reduced
 confidence; a camera-only cone keeps a reduced confidence. The camera's depth bias is learnt
-online from matched pairs.
+online from matched pairs. Boxes the detector scores below its camera-cone threshold come in
+as colour hints: they colour the LiDAR cones no camera cone matched, and nothing else.
 """
 
 from __future__ import annotations
@@ -72,6 +73,8 @@ def check_fusion_config(c: _core.FusionConfig) -> None:
         raise ConfigError("fusion.depth_correction: expected max_ratio >= 1, gain 0..1, min < max")
     if not 0.0 < h.min_share <= 1.0 or h.max_tracks < 1:
         raise ConfigError("fusion.colour: expected 0 < min_share <= 1 and max_tracks >= 1")
+    if not (0.0 < h.hint_min_confidence <= 1.0 and h.hint_box_gate > 0.0):
+        raise ConfigError("fusion.colour: expected 0 < hint_min_confidence <= 1, hint_box_gate > 0")
 
 
 def intrinsics_of(camera: CameraModel, distortion: Sequence[float] | None = None):
@@ -126,6 +129,22 @@ def camera_rows(cones: Sequence[CameraCone]) -> np.ndarray:
     return rows
 
 
+def hint_rows(hints: np.ndarray | None) -> np.ndarray:
+    """(K, 6) rows for the C++ fusion from detector boxes (DETECTION_DTYPE: x1, y1, x2, y2,
+    confidence, class_id), the colour hints; none for None."""
+    if hints is None:
+        return np.empty((0, 6), dtype=np.float64)
+    if not isinstance(hints, np.ndarray) or hints.dtype.names is None:
+        raise TypeError("hints must be a structured array of detector boxes (DETECTION_DTYPE)")
+    missing = {"x1", "y1", "x2", "y2", "confidence", "class_id"} - set(hints.dtype.names)
+    if missing:
+        raise ValueError(f"hints: missing fields {sorted(missing)}")
+    rows = np.empty((len(hints), 6), dtype=np.float64)
+    for k, name in enumerate(("x1", "y1", "x2", "y2", "confidence", "class_id")):
+        rows[:, k] = hints[name]
+    return rows
+
+
 def image_brightness(image: np.ndarray) -> float:
     """The mean luma (0..1) of an (H, W, 3) uint8 RGB image (the lighting the weights adapt to)."""
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
@@ -169,16 +188,21 @@ class ConeFusion:
         camera: Sequence[CameraCone],
         image: np.ndarray | None = None,
         lidar_ids: np.ndarray | None = None,
+        hints: np.ndarray | None = None,
     ) -> np.ndarray:
         """The fused cones (FUSED_DTYPE) of one frame.
 
         lidar: CONE_DTYPE or TRACK_DTYPE cones in base_link at the camera frame's time; a
         TRACK_DTYPE's ids (or `lidar_ids`) key the colour history. camera: the frame's cones
         from fsai.perception.cone_depth. image: the left image, for the lighting weight (None:
-        full camera weight). Cones with NaN positions are left out.
+        full camera weight). hints: the detector's boxes below its camera-cone threshold
+        (DETECTION_DTYPE), which only colour LiDAR cones no camera cone matched. Cones with
+        NaN positions are left out.
         """
         brightness = -1.0 if image is None else image_brightness(image)
-        return self._fusion.fuse(lidar_rows(lidar, lidar_ids), camera_rows(camera), brightness)
+        return self._fusion.fuse(
+            lidar_rows(lidar, lidar_ids), camera_rows(camera), brightness, hint_rows(hints)
+        )
 
     def associate(self, lidar: np.ndarray, camera: Sequence[CameraCone]) -> np.ndarray:
         """For each LiDAR cone the index of its camera cone, -1 where none (no state change)."""

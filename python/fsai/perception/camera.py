@@ -10,13 +10,13 @@ stage's time.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from fsai.msgs import StereoImages
 from fsai.perception.cone_depth import CameraCone, ConeDepthEstimator, load_cone_depth_config
-from fsai.perception.detector import ConeDetector
+from fsai.perception.detector import DETECTION_DTYPE, ConeDetector
 from fsai.perception.stereo import CameraModel, StereoDepth
 
 
@@ -28,19 +28,28 @@ class CameraFrame:
     detections: np.ndarray  # DETECTION_DTYPE, left-image pixels
     cones: list[CameraCone]  # base_link
     image: np.ndarray  # the left image (for the fusion's lighting weight)
+    # boxes scored between the hint threshold and the detector's own: colour hints only
+    hints: np.ndarray = field(default_factory=lambda: np.zeros(0, DETECTION_DTYPE))
 
 
 class CameraConeStage:
-    """Detector, stereo depth and per-cone depth, run frame by frame."""
+    """Detector, stereo depth and per-cone depth, run frame by frame.
+
+    With a `hint_threshold` below the detector's own threshold, the boxes scored between the
+    two are kept apart as the frame's colour hints (fsai.fusion): they get no depth and make
+    no camera cones.
+    """
 
     def __init__(
         self,
         camera: CameraModel,
         use_stereo: bool = True,
         detector: ConeDetector | None = None,
+        hint_threshold: float | None = None,
     ) -> None:
         self.camera = camera
         self.detector = detector if detector is not None else ConeDetector()
+        self.hint_threshold = hint_threshold
         self.stereo = StereoDepth(camera) if use_stereo else None
         self.depth = ConeDepthEstimator(camera, load_cone_depth_config())
 
@@ -49,10 +58,24 @@ class CameraConeStage:
         pair's stamp (None: standing still), for the depth's temporal smoothing."""
         if images.frame_id != "camera_left":
             raise ValueError(f"stereo images must be in camera_left, got {images.frame_id!r}")
-        detections = self.detector.detect(images.left)
+        detections, hints = detect_with_hints(self.detector, images.left, self.hint_threshold)
         depth = self.stereo.depth(images.left, images.right) if self.stereo is not None else None
         cones = self.depth.update(detections, depth, images.stamp, odom_T_base)
-        return CameraFrame(images.stamp, detections, cones, images.left)
+        return CameraFrame(images.stamp, detections, cones, images.left, hints)
 
     def reset(self) -> None:
         self.depth.reset()
+
+
+def detect_with_hints(
+    detector: ConeDetector, image: np.ndarray, hint_threshold: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The detector's boxes above its own threshold, and those between `hint_threshold` and
+    it (empty when `hint_threshold` is None or not lower). One network run: the class-aware
+    NMS drops a box only for a better one, so the boxes above the threshold are the same."""
+    threshold = detector.config.confidence_threshold
+    if hint_threshold is None or hint_threshold >= threshold:
+        return detector.detect(image), np.zeros(0, DETECTION_DTYPE)
+    found = detector.detect(image, confidence_threshold=hint_threshold)
+    strong = found["confidence"] > threshold  # decode keeps the scores above its threshold
+    return found[strong], found[~strong]
