@@ -335,8 +335,8 @@ def test_the_shipped_model_finds_the_near_boundary_cones(
     track: str, lighting: str, ahead_m: float
 ) -> None:
     """fssim tracks and overcast light are never in the training set (dataset.py). Only the
-    blue and yellow boundary cones: the shipped model, trained for 5 CPU epochs, has not learnt
-    the orange classes yet (AP50 0.02 and 0.19 unseen; models/RECIPE.md)."""
+    blue and yellow boundary cones: the orange classes are the shipped model's weakest (AP50
+    unseen 0.44 orange, 0.53 large orange, against 0.90 yellow and 0.94 blue; RECIPE.md)."""
     from fsai.perception.detection_metrics import box_iou
 
     image, near = rendered_truth(track, lighting, ahead_m)

@@ -49,6 +49,7 @@ from fsai.benchmarks.stereo import CLASS_OF_COLOUR, FRAME_RATE_HZ, drive_poses
 from fsai.frames import planar_transform
 from fsai.msgs import PointCloud
 from fsai.perception.camera import detect_with_hints
+from fsai.perception.classes import CLASS_NAMES, LARGE_ORANGE, UNKNOWN
 from fsai.perception.cone_depth import CameraCone, ConeDepthEstimator, load_cone_depth_config
 from fsai.perception.detector import ConeDetector
 from fsai.perception.evaluation import (
@@ -77,9 +78,6 @@ PRESETS = ("noon", "low_sun", "dusk", "overcast")
 DEFAULT_TRACKS = ("fssim_fsg", "fssim_fsi")
 SOURCES = ("lidar", "lidar_tracks", "camera", "fused", "python_fusion")
 DETAILED = ("lidar", "camera", "fused")  # sources with precision and recall in the result
-CLASS_NAMES = ("orange", "yellow", "blue", "large_orange", "unknown")
-UNKNOWN = 4
-LARGE_ORANGE = 3
 GATE_M = 0.5
 COLOUR_RANGE_M = 15.0
 WARMUP_FRAMES = 3

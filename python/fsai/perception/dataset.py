@@ -47,6 +47,7 @@ from scipy.spatial.transform import Rotation
 
 from fsai.config import ConfigError, apply_mapping, default_path, load_yaml
 from fsai.perception.box_labels import ConeBox, LabelRules, render_labelled
+from fsai.perception.classes import CLASS_NAMES
 from fsai.sim.camera_sensor import StereoCamera
 from fsai.sim.sensor_config import (
     CameraConfig,
@@ -60,7 +61,6 @@ from fsai.sim.track_generators import acceleration_track, random_track, skidpad_
 from fsai.sim.track_io import load_track
 from fsai.sim.world import World
 
-CLASS_NAMES = ("orange", "yellow", "blue", "large_orange", "unknown")
 SPLITS = ("train", "val", "test", "unseen")
 _FALL_DROP_M = 0.15  # a knocked-over cone starts this far up, clear of the ground
 _CAR_PARKED_XY_M = (400.0, 400.0)  # the car's box while fallen cones settle: far from all

@@ -23,6 +23,7 @@ import numpy as np
 import onnxruntime as ort
 
 from fsai.config import ConfigError, apply_mapping, default_path, load_yaml
+from fsai.perception.classes import CLASS_NAMES
 
 DETECTION_DTYPE = np.dtype(
     [
@@ -52,7 +53,7 @@ class DetectorConfig:
     intra_op_threads: int = 2
     allow_spinning: bool = True
     execution_providers: tuple[str, ...] = ("CPUExecutionProvider",)
-    class_names: tuple[str, ...] = ("orange", "yellow", "blue", "large_orange", "unknown")
+    class_names: tuple[str, ...] = CLASS_NAMES
 
     @property
     def model_path(self) -> Path:

@@ -27,8 +27,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from fsai.perception.classes import CLASS_NAMES
+
 MODELS_DIR = Path(__file__).resolve().parent / "models"
-CLASS_NAMES = ("orange", "yellow", "blue", "large_orange", "unknown")
 
 
 @dataclass
