@@ -85,8 +85,18 @@ def test_body_clearance_turns_with_the_heading():
     xy = np.zeros((1, 2))
     cone = np.array([[0.0, 1.5]])  # straight ahead of a car facing +y
     facing_y = body_clearance(xy, np.array([math.pi / 2]), cone, CFG)
-    assert facing_y < 0.0  # inside the body: 1.5 m ahead is within its 2.17 m front
-    assert facing_y == pytest.approx(-(CFG.body_front_m - 1.5) - CFG.cone_radius_m)
+    assert facing_y < 0.0  # inside the body: 1.5 m ahead is within its 2.3 m front
+    depth_inside = min(CFG.body_front_m - 1.5, CFG.body_half_width_m)  # to the nearest face
+    assert facing_y == pytest.approx(-depth_inside - CFG.cone_radius_m)
+
+
+def test_the_clearance_body_is_the_simulated_car():
+    from fsai.sim.sensor_config import load_sensors_config
+
+    car = load_sensors_config().world.car
+    assert CFG.body_rear_m == pytest.approx(-car.rear_x_m)
+    assert CFG.body_front_m == pytest.approx(car.rear_x_m + car.length_m)
+    assert CFG.body_half_width_m == pytest.approx(car.width_m / 2.0)
 
 
 def test_body_clearance_without_cones_is_infinite():

@@ -34,8 +34,12 @@ class HairpinConfig:
     max_curvature_1pm: float = 0.245
     min_curvature_1pm: float = 0.10
     curvature_step_1pm: float = 0.01
-    body_rear_m: float = 0.6425  # rear axle to the rear of the body (ADS-DV: 2.815 m long)
-    body_front_m: float = 2.1725  # rear axle to the front wing
+    # The body as the simulator's box (sensors.yaml car: 2.815 m, its rear face 0.5 m behind
+    # the rear axle; a test keeps them equal). Equal overhangs (0.6425 m each) put the nose
+    # 0.14 m short: on fssim_thin the car's front corner then passed 3 cm from a hairpin's exit
+    # cone in lap 1 and hit it in lap 2, where the check saw room.
+    body_rear_m: float = 0.5  # rear axle to the rear of the body (ADS-DV: 2.815 m long)
+    body_front_m: float = 2.315  # rear axle to the front wing
     body_half_width_m: float = 0.715  # 1.43 m wide
     cone_radius_m: float = 0.114  # a small cone's base, 228 mm
     # The search: straights before the arc, and the sample spacing of each candidate.
