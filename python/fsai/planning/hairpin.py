@@ -61,7 +61,10 @@ class HairpinConfig:
     # from this far along the candidate (its start is the car, off the path's first sample).
     corridor_slack_m: float = 0.2
     corridor_from_m: float = 1.5
-    min_clearance_m: float = 0.0  # body to cone edge, at least, for a new arc
+    # body to cone edge, at least, for a new arc: room for pure pursuit's tracking error. With
+    # 0 the car passed fssim_thin's right hairpin exit cone at 3 cm in lap 1 and hit it in lap
+    # 2; with 0.15, 11 cm
+    min_clearance_m: float = 0.15
     # Going on with the chosen arc: while the car is this near it and this much of it is left.
     keep_within_m: float = 0.7
     keep_min_left_m: float = 2.0
