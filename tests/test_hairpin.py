@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -178,3 +179,25 @@ def test_planner_goes_on_with_its_arc_and_lets_go_off_it():
     assert planner.plan(path, off, blocked) is None
     planner.reset()
     assert planner.plan(path, pose, blocked) is None
+
+
+def test_planner_keeps_its_arc_unless_a_new_one_clears_the_cones_by_the_margin():
+    path, cones = u_turn(radius=4.0)
+    first = HairpinPlanner(CFG).plan(path, (0.0, 0.0, 0.0), cones)
+    assert first is not None
+    pose = (float(first.xy[4, 0]), float(first.xy[4, 1]), float(first.heading[4]))
+    new = hairpin_arc(path, pose, cones, CFG)
+    assert new is not None
+    for margin, replaced in ((new[1] + 0.05, False), (new[1] - 0.05, True)):
+        planner = HairpinPlanner(dataclasses.replace(CFG, replace_clearance_m=margin))
+        planner.plan(path, (0.0, 0.0, 0.0), cones)
+        line = planner.plan(path, pose, cones)
+        assert line is not None
+        if replaced:
+            np.testing.assert_allclose(line.xy, new[0].xy)
+        else:
+            np.testing.assert_allclose(line.xy[0], first.xy[4])
+            assert len(line.xy) == len(first.xy) - 4
+    # with no arc held, a new one is taken whatever its margin (above min_clearance_m)
+    fresh = HairpinPlanner(dataclasses.replace(CFG, replace_clearance_m=new[1] + 1.0))
+    np.testing.assert_allclose(fresh.plan(path, pose, cones).xy, new[0].xy)

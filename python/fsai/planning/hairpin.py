@@ -61,10 +61,11 @@ class HairpinConfig:
     # from this far along the candidate (its start is the car, off the path's first sample).
     corridor_slack_m: float = 0.2
     corridor_from_m: float = 1.5
-    # body to cone edge, at least, for a new arc: room for pure pursuit's tracking error. With
-    # 0 the car passed fssim_thin's right hairpin exit cone at 3 cm in lap 1 and hit it in lap
-    # 2; with 0.15, 11 cm
-    min_clearance_m: float = 0.15
+    min_clearance_m: float = 0.0  # body to cone edge, at least, for a new arc
+    # While the car is on an arc it keeps it, unless a new one clears every cone by this much
+    # (a new arc from each pose chases its own best and may shave a cone). Measured on
+    # fssim_thin's right hairpin: the exit cone 3 cm from the body in lap 1 without it.
+    replace_clearance_m: float = 0.15
     # Going on with the chosen arc: while the car is this near it and this much of it is left.
     keep_within_m: float = 0.7
     keep_min_left_m: float = 2.0
@@ -260,7 +261,8 @@ def hairpin_arc(
 
 
 class HairpinPlanner:
-    """:func:`hairpin_arc` each planning cycle, going on with the last arc where none fits."""
+    """:func:`hairpin_arc` each planning cycle, going on with the last arc where none fits or
+    none clears the cones by ``replace_clearance_m``."""
 
     def __init__(self, config: HairpinConfig = HairpinConfig()) -> None:
         self.config = config
@@ -271,10 +273,10 @@ class HairpinPlanner:
     ) -> CentrePath | None:
         """The line to drive instead of ``path``, or None to drive ``path`` itself."""
         found = hairpin_arc(path, pose, cones, self.config)
-        if found is not None:
+        rest = self._rest_of_arc(pose)
+        if found is not None and (rest is None or found[1] >= self.config.replace_clearance_m):
             self._arc = found[0]
             return self._arc
-        rest = self._rest_of_arc(pose)
         self._arc = rest
         return rest
 
