@@ -77,3 +77,17 @@ def test_a_lost_camera_stops_the_car_and_says_why():
         _drive(sim, pipeline, 0.7, camera=False)
         assert pipeline.fault is not None and pipeline.fault.startswith("camera stale")
         assert pipeline.mission.phase is Phase.ABORTED
+
+
+def test_colour_hints_reach_the_camera_stage_only_when_asked():
+    from fsai.sim.sensor_config import CameraConfig
+
+    K = np.array([[224.0, 0.0, 320.0], [0.0, 224.0, 179.0], [0.0, 0.0, 1.0]])
+    camera = CameraModel(K, 0.12, CameraConfig().optical_mount, 640, 360)
+    datum = SimConfig().datum
+    off = Pipeline(make_mission("autocross"), 0.0, datum, PipelineConfig(), camera=camera)
+    assert off.camera_stage is not None and off.camera_stage.hint_threshold is None
+    on = Pipeline(make_mission("autocross"), 0.0, datum, PipelineConfig(colour_hints=True),
+                  camera=camera)  # fmt: skip
+    assert on.camera_stage is not None
+    assert on.camera_stage.hint_threshold == pytest.approx(0.05)

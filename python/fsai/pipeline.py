@@ -113,6 +113,11 @@ class PipelineConfig:
     # and box size only, half the stage's time); camera-only cones handed to the planner too.
     camera_stereo: bool = True
     camera_only_cones: bool = False
+    # The fusion's colour hints (the detector's boxes at 0.05-0.25) in the loop. Off: with them
+    # fssim_thin's trackdrive hit its right hairpin's exit cone (lap 1 passed it at 3 cm, the
+    # hairpin arc planned on the extra colours), though the fusion's colours are better with
+    # them (python -m fsai.bench fusion: 0.985 against 0.949 within 15 m).
+    colour_hints: bool = False
     camera_stale_s: float = 0.5  # no stereo pair for longer than this is a fault
     # Pure pursuit's lookahead in curves: short enough that cutting the corner of a bend of
     # curvature k moves the car at most this far inside (L^2 k / 2).
@@ -246,10 +251,11 @@ class Pipeline:
         self.fusion: ConeFusion | None = None
         if camera is not None:
             self.fusion = ConeFusion(camera)
+            hints = self.fusion.config.colour.hint_min_confidence
             self.camera_stage = CameraConeStage(
                 camera,
                 use_stereo=self.config.camera_stereo,
-                hint_threshold=self.fusion.config.colour.hint_min_confidence,
+                hint_threshold=hints if self.config.colour_hints else None,
             )
             self._stale_s["camera"] = self.config.camera_stale_s
         self._last = {name: 0.0 for name in self._stale_s}
