@@ -10,9 +10,9 @@ import pytest
 from fsai.mission import Phase, make_mission
 from fsai.msgs import Pose2D, TrackedConeArray
 from fsai.perception.lidar import SIZE_LARGE, SIZE_SMALL, TRACK_DTYPE
-from fsai.pipeline import Pipeline, path_ahead
+from fsai.pipeline import Pipeline
 from fsai.planning.config import BLUE, YELLOW
-from fsai.planning.path import centre_path_of
+from fsai.planning.path import centre_path_of, path_ahead
 from fsai.sim.simulator import SimConfig, Simulator
 from fsai.sim.track_io import load_track
 from fsai.sim.vehicle import VehicleCommand

@@ -9,9 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from fsai.pipeline import one_loop
 from fsai.planning import SpeedProfileConfig, speed_profile
-from fsai.planning.path import centre_path_of
+from fsai.planning.path import centre_path_of, one_loop
 from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
 from fsai.run import RunOptions, run
 from fsai.sim.track import centreline

@@ -49,7 +49,7 @@ from fsai.perception.stereo import CameraModel
 from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
 from fsai.planning.hairpin import HairpinConfig, HairpinPlanner
 from fsai.planning.min_curvature import min_curvature_path
-from fsai.planning.path import centre_path_of
+from fsai.planning.path import centre_path_of, one_loop, path_ahead
 from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
 from fsai.sim.vehicle import VehicleCommand
 from fsai.slam import ConeSlam
@@ -178,30 +178,6 @@ class CycleInfo:
     cloud: PointCloud | None = None
     camera: CameraFrame | None = None  # the last camera frame of the cycle
     fused: np.ndarray | None = None  # its fused cones (FUSED_DTYPE, base_link)
-
-
-def path_ahead(path: np.ndarray, closed: bool, x: float, y: float, length_m: float) -> np.ndarray:
-    """The indices of a path from its point nearest (x, y) onwards, `length_m` long (wrapping
-    when closed)."""
-    n = len(path)
-    i = int(np.argmin(np.hypot(path[:, 0] - x, path[:, 1] - y)))
-    idx = (np.arange(i, i + n) % n) if closed else np.arange(i, n)
-    if len(idx) < 2:
-        return np.arange(max(n - 2, 0), n)
-    steps = np.hypot(*np.diff(path[idx], axis=0).T)
-    m = int(np.searchsorted(np.cumsum(steps), length_m)) + 2
-    return idx[:m]
-
-
-def one_loop(xy: np.ndarray) -> np.ndarray:
-    """The part of a driven line from its start round to the point nearest the start again
-    (after at least half its length): one closed loop, without the overlap."""
-    if len(xy) < 3:
-        return xy
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    later = np.flatnonzero(s >= 0.5 * s[-1])
-    end = later[int(np.argmin(np.hypot(*(xy[later] - xy[0]).T)))]
-    return xy[:end]
 
 
 class Pipeline:
