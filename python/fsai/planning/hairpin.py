@@ -36,8 +36,7 @@ class HairpinConfig:
     curvature_step_1pm: float = 0.01
     # The body as the simulator's box (sensors.yaml car: 2.815 m, its rear face 0.5 m behind
     # the rear axle; a test keeps them equal). Equal overhangs (0.6425 m each) put the nose
-    # 0.14 m short: on fssim_thin the car's front corner then passed 3 cm from a hairpin's exit
-    # cone in lap 1 and hit it in lap 2, where the check saw room.
+    # 0.14 m short of it, where fssim_thin's front corner passed a hairpin's exit cone.
     body_rear_m: float = 0.5  # rear axle to the rear of the body (ADS-DV: 2.815 m long)
     body_front_m: float = 2.315  # rear axle to the front wing
     body_half_width_m: float = 0.715  # 1.43 m wide
@@ -63,8 +62,9 @@ class HairpinConfig:
     corridor_from_m: float = 1.5
     min_clearance_m: float = 0.0  # body to cone edge, at least, for a new arc
     # While the car is on an arc it keeps it, unless a new one clears every cone by this much
-    # (a new arc from each pose chases its own best and may shave a cone). Measured on
-    # fssim_thin's right hairpin: the exit cone 3 cm from the body in lap 1 without it.
+    # (a new arc from each pose chases its own best and may shave a cone). fssim_thin's right
+    # hairpin exit cone in lap 1: 12 cm from the body without it, 18 cm with it (3 and 11 cm
+    # with the fusion's colour hints in the loop).
     replace_clearance_m: float = 0.15
     # Going on with the chosen arc: while the car is this near it and this much of it is left.
     keep_within_m: float = 0.7
