@@ -178,6 +178,7 @@ std::vector<int> ConeFusion::match(const std::vector<LidarView>& views,
 
 std::vector<int> ConeFusion::match_hints(const std::vector<LidarView>& views,
                                          const std::vector<int>& matched,
+                                         const std::vector<char>& camera_used,
                                          const std::vector<CameraCone>& camera,
                                          const std::vector<BoxHint>& hints) const {
   const AssociationConfig& a = config_.association;
@@ -188,14 +189,9 @@ std::vector<int> ConeFusion::match_hints(const std::vector<LidarView>& views,
   std::vector<char> usable(hints.size(), 0);
   for (std::size_t k = 0; k < hints.size(); ++k) {
     const BoxHint& hint = hints[k];
-    bool ok = hint.box.allFinite() && hint.confidence >= h.hint_min_confidence &&
-              hint.class_id >= 0 && hint.class_id < kNumClasses;
-    for (std::size_t i = 0; ok && i < matched.size(); ++i) {
-      if (matched[i] >= 0 && box_iou(hint.box, camera[matched[i]].box) >= a.duplicate_iou) {
-        ok = false;
-      }
-    }
-    usable[k] = ok ? 1 : 0;
+    usable[k] = hint.box.allFinite() && hint.confidence >= h.hint_min_confidence &&
+                hint.class_id >= 0 && hint.class_id < kNumClasses &&
+                !overlaps_matched_box(hint.box, camera, camera_used);
   }
   Eigen::MatrixXd cost = Eigen::MatrixXd::Constant(views.size(), hints.size(), kForbidden);
   for (std::size_t i = 0; i < views.size(); ++i) {
@@ -224,14 +220,14 @@ void ConeFusion::update_depth_correction(const LidarCone& l, const CameraCone& c
   depth_correction_ = std::exp(std::clamp(log_corr, -log_max, log_max));
 }
 
-void ConeFusion::vote(const LidarCone& l, const CameraCone& c, double light) {
+void ConeFusion::vote(const LidarCone& l, int class_id, double confidence, double light) {
   if (l.track_id < 0) return;
   const ColourHistoryConfig& h = config_.colour;
   History& track = history_[l.track_id];
   track.last_seen = frame_;
   const double r = l.xy.norm() / std::max(h.vote_range_m, 1e-6);
-  const double weight = clamp01(c.confidence) * light / (1.0 + r * r);
-  const int cls = consistent_class(c.class_id, l.size_class);
+  const double weight = clamp01(confidence) * light / (1.0 + r * r);
+  const int cls = consistent_class(class_id, l.size_class);
   if (cls < 0 || cls >= kNumClasses || !(weight > 0.0)) return;
   track.votes[cls] += weight;
   const double total = sum(track.votes);
@@ -267,13 +263,22 @@ int ConeFusion::consistent_class(int class_id, int size_class) const {
   return orange_by_size(class_id, size_class);
 }
 
+bool ConeFusion::overlaps_matched_box(const Eigen::Vector4d& box,
+                                      const std::vector<CameraCone>& camera,
+                                      const std::vector<char>& camera_used) const {
+  for (std::size_t k = 0; k < camera.size(); ++k) {
+    if (camera_used[k] && box_iou(box, camera[k].box) >= config_.association.duplicate_iou) {
+      return true;
+    }
+  }
+  return false;
+}
+
 bool ConeFusion::duplicate(std::size_t j, const std::vector<CameraCone>& camera,
-                           const std::vector<char>& matched,
+                           const std::vector<char>& camera_used,
                            const std::vector<LidarCone>& lidar) const {
   const AssociationConfig& a = config_.association;
-  for (std::size_t k = 0; k < camera.size(); ++k) {
-    if (matched[k] && box_iou(camera[j].box, camera[k].box) >= a.duplicate_iou) return true;
-  }
+  if (overlaps_matched_box(camera[j].box, camera, camera_used)) return true;
   const Eigen::Vector2d xy = corrected(camera[j]).xy;
   for (const LidarCone& l : lidar) {
     if (finite(l) && (l.xy - xy).norm() < a.duplicate_radius_m) return true;
@@ -312,8 +317,11 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
 
   const std::vector<LidarView> views = views_of(lidar);
   const std::vector<int> matched = match(views, camera);
-  const std::vector<int> hinted = match_hints(views, matched, camera, hints);
   std::vector<char> camera_used(camera.size(), 0);
+  for (const int j : matched) {
+    if (j >= 0) camera_used[j] = 1;
+  }
+  const std::vector<int> hinted = match_hints(views, matched, camera_used, camera, hints);
   std::vector<FusedCone> out;
   out.reserve(lidar.size() + camera.size());
   for (std::size_t i = 0; i < lidar.size(); ++i) {
@@ -326,7 +334,6 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
     f.track_id = l.track_id;
     const int j = matched[i];
     if (j >= 0) {
-      camera_used[j] = 1;
       const CameraCone c = corrected(camera[j]);
       const double wl = lidar_weight(l);
       const double wc = camera_weight(c, light);
@@ -338,21 +345,17 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
       f.camera_index = j;
       f.source = Source::kBoth;
       update_depth_correction(l, camera[j]);
-      vote(l, c, light);
+      vote(l, c.class_id, c.confidence, light);
       f.class_id = class_of(l, c.class_id, f.colour_share);
       ++stats_.matched;
     } else if (hinted[i] >= 0) {
       // a box too faint for a camera cone, on a cone the LiDAR vouches for: its colour only
       const BoxHint& hint = hints[hinted[i]];
-      CameraCone box;
-      box.box = hint.box;
-      box.confidence = hint.confidence;
-      box.class_id = hint.class_id;
       f.xy = l.xy;
       f.covariance = l.covariance;
       f.confidence = clamp01(l.confidence);
       f.source = Source::kLidarOnly;
-      vote(l, box, light);
+      vote(l, hint.class_id, hint.confidence, light);
       f.class_id = class_of(l, hint.class_id, f.colour_share);
       ++stats_.lidar_only;
       ++stats_.hinted;

@@ -136,15 +136,18 @@ class ConeFusion {
   double pair_cost(const LidarView& l, const CameraCone& c) const;
   double box_offset(const LidarView& l, const Eigen::Vector4d& box) const;
   std::vector<int> match_hints(const std::vector<LidarView>& views, const std::vector<int>& matched,
+                               const std::vector<char>& camera_used,
                                const std::vector<CameraCone>& camera,
                                const std::vector<BoxHint>& hints) const;
+  bool overlaps_matched_box(const Eigen::Vector4d& box, const std::vector<CameraCone>& camera,
+                            const std::vector<char>& camera_used) const;
   CameraCone corrected(const CameraCone& c) const;
   void update_depth_correction(const LidarCone& l, const CameraCone& c);
-  void vote(const LidarCone& l, const CameraCone& c, double light);
+  void vote(const LidarCone& l, int class_id, double confidence, double light);
   int class_of(const LidarCone& l, int camera_class, double& share) const;
   int consistent_class(int class_id, int size_class) const;
   bool duplicate(std::size_t j, const std::vector<CameraCone>& camera,
-                 const std::vector<char>& matched, const std::vector<LidarCone>& lidar) const;
+                 const std::vector<char>& camera_used, const std::vector<LidarCone>& lidar) const;
   void forget_old_tracks();
 
   FusionConfig config_;

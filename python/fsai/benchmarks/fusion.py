@@ -384,6 +384,7 @@ def run_drive(
     if fusion is not None:
         fusion.reset()
     left = np.zeros((camera.height_px, camera.width_px, 3), np.uint8)
+    hint_threshold = None if fusion is None else fusion.config.colour.hint_min_confidence
     for k, frame in enumerate(scans):
         stamp = k / FRAME_RATE_HZ
         pose = frame.pose
@@ -393,7 +394,6 @@ def run_drive(
         left, right = cap.images.left, cap.images.right
         cones = stack.lidar.detect(frame.cloud)
         tracks = tracker.update(cones, odom_T_base, confirmed_only=True).tracks
-        hint_threshold = None if fusion is None else fusion.config.colour.hint_min_confidence
         detections, hints = detect_with_hints(stack.detector, left, hint_threshold)
         depth = stack.stereo.depth(left, right)
         camera_cones = estimator.update(detections, depth, stamp, odom_T_base=odom_T_base)
