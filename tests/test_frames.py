@@ -13,6 +13,8 @@ from fsai.frames import (
     FrameError,
     TransformTree,
     load_transform_tree,
+    planar_to_child,
+    planar_to_parent,
     planar_transform,
 )
 from fsai.msgs import Pose2D
@@ -89,3 +91,16 @@ def test_bad_frames_file(tmp_path: Path):
     path.write_text("static: {imu_link: {parent: base_link, xyz_m: [1, 2]}}\n")
     with pytest.raises(ConfigError, match=r"static\.imu_link\.xyz_m: expected three"):
         load_transform_tree(path)
+
+
+def test_planar_points_agree_with_the_planar_transform_and_invert():
+    rng = np.random.default_rng(2)
+    points = rng.normal(size=(20, 3)) * 10.0
+    pose = (3.0, -2.0, 2.5)
+    parent = planar_to_parent(points, *pose)
+    homogeneous = planar_transform(*pose) @ np.column_stack([points, np.ones(20)]).T
+    np.testing.assert_allclose(parent, homogeneous[:3].T, atol=1e-12)
+    np.testing.assert_allclose(planar_to_child(parent, *pose), points, atol=1e-12)
+    assert planar_to_parent(np.zeros((0, 3)), *pose).shape == (0, 3)
+    np.testing.assert_allclose(planar_to_parent([1.0, 0.0], 0.0, 0.0, np.pi / 2), [[0.0, 1.0]],
+                               atol=1e-12)  # fmt: skip

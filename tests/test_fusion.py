@@ -19,6 +19,7 @@ from fsai.fusion import (
     SOURCE_BOTH,
     SOURCE_CAMERA,
     SOURCE_LIDAR,
+    SOURCE_POINTS,
     ConeFusion,
     image_brightness,
     intrinsics_of,
@@ -108,7 +109,8 @@ def test_packaged_yaml_states_every_cpp_default():
 
 def test_bad_settings_are_config_errors(tmp_path: Path):
     for text in ("weights: {camera_range_m: 0}", "colour: {min_share: 2}", "extra: {a: 1}",
-                 "association: {nope: 1}", "weights: {dark_brightness: 0.5}"):  # fmt: skip
+                 "association: {nope: 1}", "weights: {dark_brightness: 0.5}",
+                 "points: {cluster_radius_m: 0}", "points: {foot_gate_px: -1}"):  # fmt: skip
         path = tmp_path / "fusion.yaml"
         path.write_text(text)
         with pytest.raises(ConfigError):
@@ -266,9 +268,9 @@ def test_a_faint_box_colours_a_lidar_cone_no_camera_cone_matched(cam: CameraMode
     np.testing.assert_allclose(fused["x"], [13.0, 14.0], atol=1e-6)
 
 
-def test_hints_never_make_cones_nor_override_a_camera_cone(cam: CameraModel):
+def test_a_hint_alone_makes_no_cone_nor_overrides_a_camera_cone(cam: CameraModel):
     fusion = ConeFusion(cam)
-    # a hint where no LiDAR cone is: dropped, not a camera-only cone
+    # a hint where no LiDAR cone is (and no LiDAR return): dropped, not a camera-only cone
     assert len(fusion.fuse(lidar_cones([]), [], hints=faint(boxes_of(cam, [(9, 1, BLUE)])))) == 0
     # a LiDAR cone matched by a camera cone keeps the camera cone's class
     lidar = lidar_cones([(8.0, -1.5)])
@@ -298,3 +300,58 @@ def test_bad_hints_are_clear_errors(cam: CameraModel):
     nan["x1"] = np.nan
     fused = fusion.fuse(lidar_cones([(10.0, 1.0)]), [], hints=nan)
     assert int(fused["class_id"][0]) == UNKNOWN
+
+
+# ------------------------------------------------------------------ the LiDAR's raw returns
+
+
+def near_face(x: float, y: float, heights: tuple[float, ...] = (0.22, 0.15)) -> np.ndarray:
+    """(P, 4) returns on the near face of a small cone at base_link (x, y), as the LiDAR's
+    cone-height band (x, y, z, intensity)."""
+    return np.array([(x - 0.06, y + 0.01 * k, z, 0.5) for k, z in enumerate(heights)], np.float32)
+
+
+def test_returns_in_a_faint_box_place_a_cone_the_lidar_detector_missed(cam: CameraModel):
+    fusion = ConeFusion(cam)
+    hint = faint(boxes_of(cam, [(24.0, 2.0, BLUE)]))
+    band = near_face(24.0, 2.0)
+    assert len(fusion.fuse(lidar_cones([]), [], hints=hint)) == 0
+    fused = fusion.fuse(lidar_cones([]), [], hints=hint, points=band)
+    assert len(fused) == 1 and fused["source"][0] == SOURCE_POINTS
+    assert int(fused["class_id"][0]) == BLUE
+    assert fused["x"][0] == pytest.approx(23.94, abs=1e-5)
+    assert fused["y"][0] == pytest.approx(2.005, abs=1e-5)
+    assert fused["var_x"][0] == pytest.approx(0.1**2)
+    assert fusion.stats["point_hints"] == 1
+    # the same returns 8 m nearer along the camera's rays fall in the box but stand on the
+    # ground rows below it: no cone
+    origin = np.asarray(cam.base_T_optical, float)[:3, 3]
+    nearer = band.copy()
+    nearer[:, :3] = origin + (band[:, :3] - origin) * (16.0 / 24.0)
+    assert len(fusion.fuse(lidar_cones([]), [], hints=hint, points=nearer)) == 0
+
+
+def test_returns_place_a_far_camera_cone_that_agrees_with_them(cam: CameraModel):
+    fusion = ConeFusion(cam)
+    cones = camera_cones(cam, [(18.0, -2.0, YELLOW)])
+    fused = fusion.fuse(lidar_cones([]), cones, points=near_face(18.0, -2.0))
+    assert fused["source"][0] == SOURCE_POINTS and int(fused["camera_index"][0]) == 0
+    assert fused["x"][0] == pytest.approx(17.94, abs=1e-5)
+    assert fusion.stats["point_cones"] == 1
+    # returns 6 m beyond the camera's depth belong to something else
+    fused = fusion.fuse(lidar_cones([]), cones, points=near_face(24.0, -2.0 * 24.0 / 18.0))
+    assert fused["source"][0] == SOURCE_CAMERA
+    assert fused["x"][0] == pytest.approx(cones[0].x, abs=1e-5)
+
+
+def test_bad_points_are_clear_errors_and_nan_returns_are_skipped(cam: CameraModel):
+    fusion = ConeFusion(cam)
+    with pytest.raises(ValueError, match="points"):
+        fusion.fuse(lidar_cones([]), [], points=np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="points"):
+        fusion.fuse(lidar_cones([]), [], points=np.array([["a", "b", "c"]]))
+    band = near_face(24.0, 2.0)
+    band[:, 0] = np.nan
+    hint = faint(boxes_of(cam, [(24.0, 2.0, BLUE)]))
+    assert len(fusion.fuse(lidar_cones([]), [], hints=hint, points=band)) == 0
+    assert len(fusion.fuse(lidar_cones([]), [], points=np.zeros((0, 4), np.float32))) == 0

@@ -63,6 +63,16 @@ def test_fused_colours_are_the_true_colours(drive):
     assert math.isfinite(pipeline.fusion.depth_correction)
 
 
+def test_the_scans_cone_height_band_reaches_the_fusion_in_odom(drive):
+    pipeline, track = drive
+    band = pipeline._band  # odom x, y, z of the last scan's returns 0.05-0.5 m up
+    assert band.shape[1] == 3 and len(band) > 20
+    truth = np.array([(c.x, c.y) for c in track.cones])
+    nearest = np.min(np.hypot(*(band[:, None, :2] - truth[None]).transpose(2, 0, 1)), axis=1)
+    assert np.median(nearest) < 0.25  # the returns are the cones' (the sim's odom is the world)
+    assert "point_cones" in pipeline.fusion.stats
+
+
 def test_a_lost_camera_stops_the_car_and_says_why():
     track = load_track("eufs_small_track")
     cfg = SimConfig(camera=True)

@@ -33,6 +33,7 @@ constexpr py::ssize_t kLidarColumns = 8;    // x, y, var_x, var_y, cov_xy, confi
 constexpr py::ssize_t kCameraColumns = 12;  // x1, y1, x2, y2, x, y, var_x, var_y, cov_xy,
                                             // depth, confidence, class_id
 constexpr py::ssize_t kHintColumns = 6;     // x1, y1, x2, y2, confidence, class_id
+constexpr py::ssize_t kPointColumns = 3;    // x, y, z
 
 // One row of the fused cones array.
 struct FusedRecord {
@@ -44,7 +45,7 @@ struct FusedRecord {
   std::int32_t class_id;
   float confidence;
   float colour_share;
-  std::int32_t source;  // 0 LiDAR only, 1 camera only, 2 both
+  std::int32_t source;  // 0 LiDAR only, 1 camera only, 2 both, 3 a box at the LiDAR's returns
   std::int32_t lidar_index;
   std::int32_t camera_index;
   std::int32_t track_id;
@@ -111,6 +112,16 @@ std::vector<fusion::BoxHint> box_hints(const py::object& obj) {
   return out;
 }
 
+std::vector<Eigen::Vector3d> band_points(const py::object& obj) {
+  const Rows a = rows_of(obj, kPointColumns, "points");
+  const auto r = a.unchecked<2>();
+  std::vector<Eigen::Vector3d> out(static_cast<std::size_t>(a.shape(0)));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+    out[static_cast<std::size_t>(i)] = {r(i, 0), r(i, 1), r(i, 2)};
+  }
+  return out;
+}
+
 py::array_t<FusedRecord> to_array(const std::vector<FusedCone>& cones) {
   py::array_t<FusedRecord> out(static_cast<py::ssize_t>(cones.size()));
   auto rec = out.mutable_unchecked<1>();
@@ -161,6 +172,8 @@ py::dict stats_to_dict(const fusion::FusionStats& s) {
   d["camera_only"] = s.camera_only;
   d["camera_duplicates"] = s.camera_duplicates;
   d["hinted"] = s.hinted;
+  d["point_cones"] = s.point_cones;
+  d["point_hints"] = s.point_hints;
   d["brightness"] = s.brightness;
   d["light_factor"] = s.light_factor;
   d["depth_correction"] = s.depth_correction;
@@ -204,9 +217,16 @@ void define_configs(py::module_& m) {
               FSAI_FIELD(ColourHistoryConfig, min_share) FSAI_FIELD(ColourHistoryConfig, max_tracks)
                   FSAI_FIELD(ColourHistoryConfig, hint_min_confidence)
                       FSAI_FIELD(ColourHistoryConfig, hint_box_gate);
+  py::class_<PointConfig>(m, "PointConfig")
+      .def(py::init<>()) FSAI_FIELD(PointConfig, enabled) FSAI_FIELD(PointConfig, box_margin_px)
+          FSAI_FIELD(PointConfig, depth_gate_m) FSAI_FIELD(PointConfig, depth_gate_fraction)
+              FSAI_FIELD(PointConfig, foot_gate_px) FSAI_FIELD(PointConfig, foot_gate_box_fraction)
+                  FSAI_FIELD(PointConfig, cluster_radius_m) FSAI_FIELD(PointConfig, sigma_m)
+                      FSAI_FIELD(PointConfig, confidence);
   py::class_<FusionConfig>(m, "FusionConfig")
       .def(py::init<>()) FSAI_FIELD(FusionConfig, association) FSAI_FIELD(FusionConfig, weights)
-          FSAI_FIELD(FusionConfig, depth_correction) FSAI_FIELD(FusionConfig, colour);
+          FSAI_FIELD(FusionConfig, depth_correction) FSAI_FIELD(FusionConfig, colour)
+              FSAI_FIELD(FusionConfig, points);
 }
 
 }  // namespace
@@ -267,18 +287,22 @@ void define_fusion(py::module_& m) {
       .def(
           "fuse",
           [](ConeFusion& self, const py::object& lidar, const py::object& camera, double brightness,
-             const py::object& hints) {
+             const py::object& hints, const py::object& points) {
             const std::vector<fusion::BoxHint> boxes =
                 hints.is_none() ? std::vector<fusion::BoxHint>{} : box_hints(hints);
-            return to_array(self.fuse(lidar_cones(lidar), camera_cones(camera), brightness, boxes));
+            const std::vector<Eigen::Vector3d> band =
+                points.is_none() ? std::vector<Eigen::Vector3d>{} : band_points(points);
+            return to_array(
+                self.fuse(lidar_cones(lidar), camera_cones(camera), brightness, boxes, band));
           },
           py::arg("lidar"), py::arg("camera"), py::arg("brightness") = -1.0,
-          py::arg("hints") = py::none(),
+          py::arg("hints") = py::none(), py::arg("points") = py::none(),
           "lidar (N, 8): x, y, var_x, var_y, cov_xy, confidence, size_class, track_id (-1 none); "
           "camera (M, 12): x1, y1, x2, y2, x, y, var_x, var_y, cov_xy, depth, confidence, "
           "class_id; all in base_link (m) and image pixels. brightness < 0: no image. hints "
           "(K, 6) or None: x1, y1, x2, y2, confidence, class_id of the boxes below the camera "
-          "cones' threshold (they only colour LiDAR cones). Returns a FUSED_DTYPE array.")
+          "cones' threshold. points (P, 3) or None: the LiDAR returns of the cone-height band in "
+          "base_link. Returns a FUSED_DTYPE array.")
       .def(
           "associate",
           [](const ConeFusion& self, const py::object& lidar, const py::object& camera) {

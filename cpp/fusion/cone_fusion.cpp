@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "fusion/assignment.hpp"
@@ -39,6 +40,44 @@ Eigen::Matrix2d mean_covariance(const Eigen::Matrix2d& a, double wa, const Eigen
                                 double wb) {
   const double total = wa + wb;
   return (wa * wa * a + wb * wb * b) / (total * total);
+}
+
+bool inside_box(const Eigen::Vector4d& box, const Eigen::Vector2d& px, double margin) {
+  return px.x() >= box[0] - margin && px.x() <= box[2] + margin && px.y() >= box[1] - margin &&
+         px.y() <= box[3] + margin;
+}
+
+double median_of(const std::vector<Eigen::Vector2d>& xy, int axis) {
+  std::vector<double> v;
+  v.reserve(xy.size());
+  for (const Eigen::Vector2d& p : xy) v.push_back(p[axis]);
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// The mean of the positions within `radius` of their median (per axis), or the one nearest
+// the median where none is: the returns of one cone, not of what stands behind it.
+std::optional<Eigen::Vector2d> cluster_centre(const std::vector<Eigen::Vector2d>& xy,
+                                              double radius) {
+  if (xy.empty()) return std::nullopt;
+  const Eigen::Vector2d median(median_of(xy, 0), median_of(xy, 1));
+  Eigen::Vector2d total = Eigen::Vector2d::Zero();
+  int count = 0;
+  double nearest_d = std::numeric_limits<double>::infinity();
+  Eigen::Vector2d nearest = xy.front();
+  for (const Eigen::Vector2d& p : xy) {
+    const double d = (p - median).norm();
+    if (d <= radius) {
+      total += p;
+      ++count;
+    }
+    if (d < nearest_d) {
+      nearest_d = d;
+      nearest = p;
+    }
+  }
+  return count > 0 ? Eigen::Vector2d(total / count) : nearest;
 }
 
 }  // namespace
@@ -122,6 +161,50 @@ ConeFusion::LidarView ConeFusion::view_of(const LidarCone& l) const {
   return v;
 }
 
+std::vector<ConeFusion::PointView> ConeFusion::point_views(
+    const std::vector<Eigen::Vector3d>& points) const {
+  std::vector<PointView> out;
+  if (!config_.points.enabled) return out;
+  out.reserve(points.size());
+  const Eigen::Vector2d to_box = Eigen::Vector2d::Constant(0.5);  // pixel centres to box edges
+  for (const Eigen::Vector3d& p : points) {
+    if (!p.allFinite()) continue;
+    const Projection at = projector_.project(p, config_.points.box_margin_px);
+    const Projection foot = projector_.project(Eigen::Vector3d(p.x(), p.y(), 0.0));
+    if (!at.in_image || !foot.in_front) continue;
+    out.push_back({p.head<2>(), at.pixel + to_box, at.depth_m, foot.pixel.y() + 0.5});
+  }
+  return out;
+}
+
+std::optional<Eigen::Vector2d> ConeFusion::returns_for_cone(
+    const CameraCone& c, const std::vector<PointView>& points) const {
+  const PointConfig& p = config_.points;
+  if (!(c.depth_m > 0.0)) return std::nullopt;
+  const double gate = std::max(p.depth_gate_m, p.depth_gate_fraction * c.depth_m);
+  std::vector<Eigen::Vector2d> xy;
+  for (const PointView& v : points) {
+    if (inside_box(c.box, v.pixel, p.box_margin_px) && std::abs(v.depth_m - c.depth_m) < gate) {
+      xy.push_back(v.xy);
+    }
+  }
+  return cluster_centre(xy, p.cluster_radius_m);
+}
+
+std::optional<Eigen::Vector2d> ConeFusion::returns_for_hint(
+    const BoxHint& h, const std::vector<PointView>& points) const {
+  const PointConfig& p = config_.points;
+  // a hint has no depth: a return on its cone stands over the ground at the box's bottom row
+  const double gate = std::max(p.foot_gate_px, p.foot_gate_box_fraction * (h.box[3] - h.box[1]));
+  std::vector<Eigen::Vector2d> xy;
+  for (const PointView& v : points) {
+    if (inside_box(h.box, v.pixel, p.box_margin_px) && std::abs(v.foot_row - h.box[3]) <= gate) {
+      xy.push_back(v.xy);
+    }
+  }
+  return cluster_centre(xy, p.cluster_radius_m);
+}
+
 double ConeFusion::box_offset(const LidarView& l, const Eigen::Vector4d& box) const {
   const double margin = config_.association.box_margin_px;
   // box edges to the intrinsics' pixel centres: pixel i spans [i, i + 1), its centre is i
@@ -191,7 +274,7 @@ std::vector<int> ConeFusion::match_hints(const std::vector<LidarView>& views,
     const BoxHint& hint = hints[k];
     usable[k] = hint.box.allFinite() && hint.confidence >= h.hint_min_confidence &&
                 hint.class_id >= 0 && hint.class_id < kNumClasses &&
-                !overlaps_matched_box(hint.box, camera, camera_used);
+                !overlaps_box(hint.box, camera, camera_used);
   }
   Eigen::MatrixXd cost = Eigen::MatrixXd::Constant(views.size(), hints.size(), kForbidden);
   for (std::size_t i = 0; i < views.size(); ++i) {
@@ -263,11 +346,10 @@ int ConeFusion::consistent_class(int class_id, int size_class) const {
   return orange_by_size(class_id, size_class);
 }
 
-bool ConeFusion::overlaps_matched_box(const Eigen::Vector4d& box,
-                                      const std::vector<CameraCone>& camera,
-                                      const std::vector<char>& camera_used) const {
+bool ConeFusion::overlaps_box(const Eigen::Vector4d& box, const std::vector<CameraCone>& camera,
+                              const std::vector<char>& among) const {
   for (std::size_t k = 0; k < camera.size(); ++k) {
-    if (camera_used[k] && box_iou(box, camera[k].box) >= config_.association.duplicate_iou) {
+    if (among[k] && box_iou(box, camera[k].box) >= config_.association.duplicate_iou) {
       return true;
     }
   }
@@ -277,13 +359,60 @@ bool ConeFusion::overlaps_matched_box(const Eigen::Vector4d& box,
 bool ConeFusion::duplicate(std::size_t j, const std::vector<CameraCone>& camera,
                            const std::vector<char>& camera_used,
                            const std::vector<LidarCone>& lidar) const {
-  const AssociationConfig& a = config_.association;
-  if (overlaps_matched_box(camera[j].box, camera, camera_used)) return true;
-  const Eigen::Vector2d xy = corrected(camera[j]).xy;
+  if (overlaps_box(camera[j].box, camera, camera_used)) return true;
+  return near_lidar_cone(corrected(camera[j]).xy, lidar);
+}
+
+bool ConeFusion::near_lidar_cone(const Eigen::Vector2d& xy,
+                                 const std::vector<LidarCone>& lidar) const {
   for (const LidarCone& l : lidar) {
-    if (finite(l) && (l.xy - xy).norm() < a.duplicate_radius_m) return true;
+    if (finite(l) && (l.xy - xy).norm() < config_.association.duplicate_radius_m) return true;
   }
   return false;
+}
+
+void ConeFusion::add_point_hints(const std::vector<BoxHint>& hints, const std::vector<int>& hinted,
+                                 const std::vector<CameraCone>& camera,
+                                 const std::vector<LidarCone>& lidar,
+                                 const std::vector<PointView>& points,
+                                 std::vector<FusedCone>& out) {
+  if (points.empty() || hints.empty()) return;
+  const PointConfig& p = config_.points;
+  const AssociationConfig& a = config_.association;
+  std::vector<char> taken(hints.size(), 0);
+  for (const int k : hinted) {
+    if (k >= 0) taken[static_cast<std::size_t>(k)] = 1;
+  }
+  // the best first: of two boxes on one cone (the NMS is per class) the better one places it
+  std::vector<std::size_t> order(hints.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&hints](std::size_t x, std::size_t y) {
+    return hints[x].confidence > hints[y].confidence;
+  });
+  const std::vector<char> all_boxes(camera.size(), 1);
+  for (const std::size_t k : order) {
+    const BoxHint& h = hints[k];
+    if (taken[k] || !h.box.allFinite() || !(h.confidence >= config_.colour.hint_min_confidence) ||
+        h.class_id < 0 || h.class_id >= kNumClasses ||
+        overlaps_box(h.box, camera, all_boxes)) {  // a second box of a camera cone
+      continue;
+    }
+    const std::optional<Eigen::Vector2d> at = returns_for_hint(h, points);
+    if (!at || near_lidar_cone(*at, lidar)) continue;
+    const bool placed = std::any_of(out.begin(), out.end(), [&](const FusedCone& f) {
+      return (f.xy - *at).norm() < a.duplicate_radius_m;
+    });
+    if (placed) continue;
+    FusedCone f;
+    f.xy = *at;
+    f.covariance = Eigen::Matrix2d::Identity() * p.sigma_m * p.sigma_m;
+    f.class_id = h.class_id;
+    f.confidence = clamp01(h.confidence) * p.confidence;
+    f.colour_share = 1.0;
+    f.source = Source::kPoints;
+    out.push_back(f);
+    ++stats_.point_hints;
+  }
 }
 
 void ConeFusion::forget_old_tracks() {
@@ -307,7 +436,8 @@ std::array<double, kNumClasses> ConeFusion::colour_votes(int track_id) const {
 
 std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
                                         const std::vector<CameraCone>& camera, double brightness,
-                                        const std::vector<BoxHint>& hints) {
+                                        const std::vector<BoxHint>& hints,
+                                        const std::vector<Eigen::Vector3d>& points) {
   ++frame_;
   const WeightConfig& w = config_.weights;
   const double light = light_factor(brightness);
@@ -322,6 +452,7 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
     if (j >= 0) camera_used[j] = 1;
   }
   const std::vector<int> hinted = match_hints(views, matched, camera_used, camera, hints);
+  const std::vector<PointView> returns = point_views(points);
   std::vector<FusedCone> out;
   out.reserve(lidar.size() + camera.size());
   for (std::size_t i = 0; i < lidar.size(); ++i) {
@@ -378,16 +509,31 @@ std::vector<FusedCone> ConeFusion::fuse(const std::vector<LidarCone>& lidar,
     }
     const CameraCone c = corrected(camera[j]);
     FusedCone f;
-    f.xy = c.xy;
-    f.covariance = c.covariance;
     f.class_id = (c.class_id >= 0 && c.class_id < kNumClasses) ? c.class_id : kUnknown;
-    f.confidence = clamp01(c.confidence) * w.camera_only_confidence;
     f.colour_share = 1.0;
-    f.source = Source::kCameraOnly;
     f.camera_index = static_cast<int>(j);
+    const std::optional<Eigen::Vector2d> at = returns_for_cone(c, returns);
+    if (at && near_lidar_cone(*at, lidar)) {  // the returns are a LiDAR cone's: a second box
+      ++stats_.camera_duplicates;
+      continue;
+    }
+    if (at) {
+      const PointConfig& pc = config_.points;
+      f.xy = *at;
+      f.covariance = Eigen::Matrix2d::Identity() * pc.sigma_m * pc.sigma_m;
+      f.confidence = clamp01(c.confidence) * pc.confidence;
+      f.source = Source::kPoints;
+      ++stats_.point_cones;
+    } else {
+      f.xy = c.xy;
+      f.covariance = c.covariance;
+      f.confidence = clamp01(c.confidence) * w.camera_only_confidence;
+      f.source = Source::kCameraOnly;
+      ++stats_.camera_only;
+    }
     out.push_back(f);
-    ++stats_.camera_only;
   }
+  add_point_hints(hints, hinted, camera, lidar, returns, out);
   stats_.depth_correction = depth_correction_;
   forget_old_tracks();
   return out;

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <unordered_map>
 #include <vector>
 
@@ -49,7 +50,8 @@ struct BoxHint {
   int class_id = kUnknown;
 };
 
-enum class Source : std::int32_t { kLidarOnly = 0, kCameraOnly = 1, kBoth = 2 };
+// kPoints: a box no LiDAR cone matched, placed at the LiDAR's raw returns inside it.
+enum class Source : std::int32_t { kLidarOnly = 0, kCameraOnly = 1, kBoth = 2, kPoints = 3 };
 
 struct FusedCone {
   Eigen::Vector2d xy = Eigen::Vector2d::Zero();
@@ -71,6 +73,8 @@ struct FusionStats {
   int camera_only = 0;
   int camera_duplicates = 0;  // unmatched boxes dropped as second boxes of a matched cone
   int hinted = 0;             // LiDAR cones no camera cone matched, coloured by a hint box
+  int point_cones = 0;        // camera cones placed at the LiDAR returns in their box
+  int point_hints = 0;        // cones from a hint box with LiDAR returns in it
   double brightness = -1.0;   // the image's, or -1 when none was given
   double light_factor = 1.0;
   double depth_correction = 1.0;
@@ -94,9 +98,13 @@ class ConeFusion {
   // Cones with non-finite positions are skipped (they appear in no output). hints: boxes
   // below the camera cones' threshold, matched (Hungarian, pixel gate) to the LiDAR cones in
   // view that no camera cone matched; a matched hint gives its cone a colour vote and class.
+  // points: the scan's returns in the cone-height band (base_link, same time); a camera cone
+  // or a hint that no LiDAR cone matched, with returns in its box that agree with it, is
+  // placed at them (Source::kPoints, see PointConfig).
   std::vector<FusedCone> fuse(const std::vector<LidarCone>& lidar,
                               const std::vector<CameraCone>& camera, double brightness,
-                              const std::vector<BoxHint>& hints = {});
+                              const std::vector<BoxHint>& hints = {},
+                              const std::vector<Eigen::Vector3d>& points = {});
 
   // The association alone: for each LiDAR cone, the camera cone matched to it or -1.
   std::vector<int> associate(const std::vector<LidarCone>& lidar,
@@ -129,7 +137,23 @@ class ConeFusion {
     bool usable = false;  // finite and in front of the camera
   };
 
+  // A LiDAR return as the camera sees it, in box coordinates (pixel i spans [i, i + 1)).
+  struct PointView {
+    Eigen::Vector2d xy = Eigen::Vector2d::Zero();     // base_link
+    Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // the return itself
+    double depth_m = 0.0;
+    double foot_row = 0.0;  // the row of the ground point below it
+  };
+
   LidarView view_of(const LidarCone& l) const;
+  std::vector<PointView> point_views(const std::vector<Eigen::Vector3d>& points) const;
+  std::optional<Eigen::Vector2d> returns_for_cone(const CameraCone& c,
+                                                  const std::vector<PointView>& points) const;
+  std::optional<Eigen::Vector2d> returns_for_hint(const BoxHint& h,
+                                                  const std::vector<PointView>& points) const;
+  void add_point_hints(const std::vector<BoxHint>& hints, const std::vector<int>& hinted,
+                       const std::vector<CameraCone>& camera, const std::vector<LidarCone>& lidar,
+                       const std::vector<PointView>& points, std::vector<FusedCone>& out);
   std::vector<LidarView> views_of(const std::vector<LidarCone>& lidar) const;
   std::vector<int> match(const std::vector<LidarView>& views,
                          const std::vector<CameraCone>& camera) const;
@@ -139,8 +163,8 @@ class ConeFusion {
                                const std::vector<char>& camera_used,
                                const std::vector<CameraCone>& camera,
                                const std::vector<BoxHint>& hints) const;
-  bool overlaps_matched_box(const Eigen::Vector4d& box, const std::vector<CameraCone>& camera,
-                            const std::vector<char>& camera_used) const;
+  bool overlaps_box(const Eigen::Vector4d& box, const std::vector<CameraCone>& camera,
+                    const std::vector<char>& among) const;
   CameraCone corrected(const CameraCone& c) const;
   void update_depth_correction(const LidarCone& l, const CameraCone& c);
   void vote(const LidarCone& l, int class_id, double confidence, double light);
@@ -148,6 +172,7 @@ class ConeFusion {
   int consistent_class(int class_id, int size_class) const;
   bool duplicate(std::size_t j, const std::vector<CameraCone>& camera,
                  const std::vector<char>& camera_used, const std::vector<LidarCone>& lidar) const;
+  bool near_lidar_cone(const Eigen::Vector2d& xy, const std::vector<LidarCone>& lidar) const;
   void forget_old_tracks();
 
   FusionConfig config_;

@@ -57,8 +57,11 @@ struct WeightConfig {
 };
 
 // Online estimate of the camera's depth bias: lidar depth / camera depth of matched pairs.
+// Off by default: the simulator's camera has no scale error to learn, and with it on no
+// fused F1 band of python -m fsai.bench fusion was higher (it learnt 0.997). For a real camera
+// whose depth drifts from its calibration.
 struct DepthCorrectionConfig {
-  bool enabled = true;
+  bool enabled = false;
   double gain = 0.05;         // per pair, on the log of the ratio
   double min_depth_m = 2.0;   // pairs used: LiDAR depth within these; camera depths beyond
   double max_depth_m = 20.0;  // max_depth_m are not corrected (the ratio was not learnt there)
@@ -79,11 +82,30 @@ struct ColourHistoryConfig {
   double hint_box_gate = 1.0;         // normalised offset from the hint box's centre (1: edge)
 };
 
+// The LiDAR's raw returns in the boxes no LiDAR cone matched: the cone-height band of a scan
+// (fsai.perception.lidar candidate_points) projected into the image. Where the 16 rings cross
+// a cone too few times for the LiDAR detector (beyond 14 m on flat ground), a box with returns
+// inside it gets the returns' position: a camera cone whose depth they agree with, and a
+// colour hint whose bottom edge their ground point agrees with (a new cone; the box alone is
+// too faint for one).
+struct PointConfig {
+  bool enabled = true;
+  double box_margin_px = 2.0;            // added to each side of a box
+  double depth_gate_m = 1.0;             // camera cone: |return depth - its depth| below
+  double depth_gate_fraction = 0.15;     // max(depth_gate_m, fraction * its depth)
+  double foot_gate_px = 2.5;             // hint: the return's ground point's row within
+  double foot_gate_box_fraction = 0.25;  // max(foot_gate_px, fraction * box height) of its bottom
+  double cluster_radius_m = 0.3;         // the returns this near their median make the position
+  double sigma_m = 0.1;                  // the position's standard deviation, each axis
+  double confidence = 0.8;               // the box's confidence times this
+};
+
 struct FusionConfig {
   AssociationConfig association;
   WeightConfig weights;
   DepthCorrectionConfig depth_correction;
   ColourHistoryConfig colour;
+  PointConfig points;
 };
 
 }  // namespace fsai::fusion

@@ -252,7 +252,10 @@ TEST_F(FusionTest, LowLightLowersTheCameraWeight) {
 }
 
 TEST_F(FusionTest, DepthCorrectionLearnsTheCamerasBias) {
-  // the camera reads every depth 10 % short
+  // the camera reads every depth 10 % short; the correction is off by default (fusion.yaml)
+  FusionConfig config;
+  config.depth_correction.enabled = true;
+  ConeFusion learning(test_intrinsics(), test_mount(), config);
   for (int frame = 0; frame < 60; ++frame) {
     std::vector<LidarCone> lidar;
     std::vector<CameraCone> camera;
@@ -260,14 +263,16 @@ TEST_F(FusionTest, DepthCorrectionLearnsTheCamerasBias) {
       lidar.push_back(lidar_cone(x, 1.5));
       camera.push_back(camera_cone(cam(), {x, 1.5}, kBlue, 1.0 / 0.9));
     }
+    learning.fuse(lidar, camera, -1.0);
     fusion.fuse(lidar, camera, -1.0);
   }
-  EXPECT_NEAR(fusion.depth_correction(), 1.0 / 0.9, 0.01);
-  EXPECT_EQ(fusion.stats().matched, 3);
+  EXPECT_EQ(fusion.depth_correction(), 1.0);
+  EXPECT_NEAR(learning.depth_correction(), 1.0 / 0.9, 0.01);
+  EXPECT_EQ(learning.stats().matched, 3);
   // camera-only cones: corrected within the depths it was learnt on, left as is beyond them
   const CameraCone near = camera_cone(cam(), {12.0, 1.0}, kBlue, 1.0 / 0.9);
   const CameraCone far = camera_cone(cam(), {27.0, 1.0}, kBlue, 1.0 / 0.9);
-  const std::vector<FusedCone> fused = fusion.fuse({}, {near, far}, -1.0);
+  const std::vector<FusedCone> fused = learning.fuse({}, {near, far}, -1.0);
   ASSERT_EQ(fused.size(), 2u);
   EXPECT_NEAR(fused[0].xy.x(), 12.0, 0.1);
   EXPECT_NEAR(fused[1].xy.x(), far.xy.x(), 1e-12);
@@ -361,6 +366,98 @@ TEST_F(FusionTest, HintsTooFaintOffTheConeOrNotFiniteAreIgnored) {
     EXPECT_EQ(fused[0].class_id, kUnknown);
     EXPECT_EQ(fusion.stats().hinted, 0);
   }
+}
+
+// A LiDAR return on the near face of a small cone at xy, at height z.
+Eigen::Vector3d return_on(const Eigen::Vector2d& xy, double z = 0.2) {
+  return {xy.x() - 0.05, xy.y(), z};
+}
+
+// A point on the camera's ray through `p`, `fraction` of the way from the camera.
+Eigen::Vector3d on_ray(const CameraProjector& cam, const Eigen::Vector3d& p, double fraction) {
+  return cam.origin_base() + fraction * (p - cam.origin_base());
+}
+
+TEST_F(FusionTest, AFaintBoxWithLidarReturnsInItIsACone) {
+  // at 25 m the rings cross a cone too few times for the LiDAR detector: no LiDAR cone
+  const Eigen::Vector2d cone(25.0, 2.0);
+  const std::vector<BoxHint> hints = {hint_of(camera_cone(cam(), cone, kBlue), 0.1)};
+  const std::vector<Eigen::Vector3d> points = {return_on(cone, 0.25), return_on(cone, 0.2),
+                                               return_on({cone.x(), cone.y() + 0.04}, 0.2)};
+  EXPECT_TRUE(fusion.fuse({}, {}, -1.0, hints).empty());  // the box alone makes no cone
+  const std::vector<FusedCone> fused = fusion.fuse({}, {}, -1.0, hints, points);
+  ASSERT_EQ(fused.size(), 1u);
+  EXPECT_EQ(fused[0].source, Source::kPoints);
+  EXPECT_EQ(fused[0].class_id, kBlue);
+  EXPECT_NEAR(fused[0].xy.x(), 24.95, 1e-9);
+  EXPECT_NEAR(fused[0].xy.y(), 2.0 + 0.04 / 3.0, 1e-9);
+  EXPECT_NEAR(fused[0].confidence, 0.1 * 0.8, 1e-12);
+  EXPECT_NEAR(fused[0].covariance(0, 0), 0.01, 1e-12);
+  EXPECT_EQ(fused[0].camera_index, -1);
+  EXPECT_EQ(fusion.stats().point_hints, 1);
+  // a second, fainter box of another class on the same cone adds nothing
+  BoxHint second = hints[0];
+  second.class_id = kYellow;
+  second.confidence = 0.06;
+  ASSERT_EQ(fusion.fuse({}, {}, -1.0, {second, hints[0]}, points).size(), 1u);
+  EXPECT_EQ(fusion.fuse({}, {}, -1.0, {second, hints[0]}, points)[0].class_id, kBlue);
+}
+
+TEST_F(FusionTest, ReturnsNearerThanTheBoxsConeOrBesideItMakeNoCone) {
+  const Eigen::Vector2d cone(25.0, 2.0);
+  const std::vector<BoxHint> hints = {hint_of(camera_cone(cam(), cone, kBlue), 0.1)};
+  // in the box's pixels, but 10 m nearer: its ground point is rows below the box
+  const Eigen::Vector3d nearer = on_ray(cam(), return_on(cone), 0.6);
+  ASSERT_TRUE(cam().project(nearer).in_image);
+  const Eigen::Vector3d beside = return_on({cone.x(), cone.y() + 1.0});
+  const Eigen::Vector3d not_finite(std::nan(""), 2.0, 0.2);
+  for (const Eigen::Vector3d& p : {nearer, beside, not_finite}) {
+    EXPECT_TRUE(fusion.fuse({}, {}, -1.0, hints, {p}).empty());
+    EXPECT_EQ(fusion.stats().point_hints, 0);
+  }
+  PointConfig off;
+  off.enabled = false;
+  FusionConfig config;
+  config.points = off;
+  ConeFusion disabled(test_intrinsics(), test_mount(), config);
+  EXPECT_TRUE(disabled.fuse({}, {}, -1.0, hints, {return_on(cone)}).empty());
+}
+
+TEST_F(FusionTest, ACameraOnlyConeMovesOntoTheReturnsInItsBox) {
+  const Eigen::Vector2d cone(22.0, -2.0);
+  const CameraCone short_by_10pc = camera_cone(cam(), cone, kYellow, 1.1);
+  const std::vector<FusedCone> fused =
+      fusion.fuse({}, {short_by_10pc}, -1.0, {}, {return_on(cone)});
+  ASSERT_EQ(fused.size(), 1u);
+  EXPECT_EQ(fused[0].source, Source::kPoints);
+  EXPECT_EQ(fused[0].camera_index, 0);
+  EXPECT_EQ(fused[0].class_id, kYellow);
+  EXPECT_NEAR(fused[0].xy.x(), 21.95, 1e-9);
+  EXPECT_NEAR(fused[0].xy.y(), -2.0, 1e-9);
+  EXPECT_NEAR(fused[0].confidence, 0.9 * 0.8, 1e-12);
+  EXPECT_EQ(fusion.stats().point_cones, 1);
+  EXPECT_EQ(fusion.stats().camera_only, 0);
+  // returns that disagree with the camera's depth (30 % short: 4.9 m off, the gate 2.5 m)
+  // are something else's: the cone stays where the camera put it
+  const CameraCone short_by_30pc = camera_cone(cam(), cone, kYellow, 1.3);
+  const std::vector<FusedCone> kept = fusion.fuse({}, {short_by_30pc}, -1.0, {}, {return_on(cone)});
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_EQ(kept[0].source, Source::kCameraOnly);
+  EXPECT_NEAR(kept[0].xy.x(), short_by_30pc.xy.x(), 1e-12);
+  EXPECT_EQ(fusion.stats().camera_only, 1);
+}
+
+TEST_F(FusionTest, AHintOnALidarConeColoursItAndPlacesNothing) {
+  // a LiDAR cone no camera cone matched, its returns in a hint's box: the hint colours it and
+  // places nothing
+  const Eigen::Vector2d cone(12.0, 1.5);
+  const std::vector<LidarCone> lidar = {lidar_cone(cone.x(), cone.y())};
+  const std::vector<BoxHint> hints = {hint_of(camera_cone(cam(), cone, kBlue))};
+  const std::vector<Eigen::Vector3d> points = {return_on(cone)};
+  const std::vector<FusedCone> hinted = fusion.fuse(lidar, {}, -1.0, hints, points);
+  ASSERT_EQ(hinted.size(), 1u);
+  EXPECT_EQ(hinted[0].source, Source::kLidarOnly);
+  EXPECT_EQ(fusion.stats().point_hints, 0);
 }
 
 TEST(Fusion, OrangeClassesFollowTheLidarSize) {

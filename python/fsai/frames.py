@@ -10,6 +10,7 @@ SLAM sets it. Unknown frames, disconnected frames and times outside a buffer are
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,6 +44,25 @@ def planar_transform(x: float, y: float, yaw: float) -> np.ndarray:
     t[:2, :2] = [[c, -s], [s, c]]
     t[:2, 3] = [x, y]
     return t
+
+
+def planar_to_parent(points: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
+    """Points (N, 2+) of a frame at the planar pose (x, y, yaw) in its parent (base_link to
+    odom): x and y rotated and moved, any further columns (z) kept."""
+    out = np.array(points, dtype=np.float64, ndmin=2)
+    c, s = math.cos(yaw), math.sin(yaw)
+    px, py = out[:, 0].copy(), out[:, 1].copy()
+    out[:, 0], out[:, 1] = x + c * px - s * py, y + s * px + c * py
+    return out
+
+
+def planar_to_child(points: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
+    """The inverse of planar_to_parent: parent points (N, 2+) into the frame at (x, y, yaw)."""
+    out = np.array(points, dtype=np.float64, ndmin=2)
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = out[:, 0] - x, out[:, 1] - y
+    out[:, 0], out[:, 1] = c * dx + s * dy, -s * dx + c * dy
+    return out
 
 
 def _slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:

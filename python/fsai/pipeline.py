@@ -31,8 +31,8 @@ import numpy as np
 
 from fsai.control import PurePursuit, SpeedController, load_control_settings, path_to_base_link
 from fsai.estimation import StateEstimator, load_ekf_settings
-from fsai.frames import planar_transform
-from fsai.fusion import SOURCE_CAMERA, ConeFusion
+from fsai.frames import planar_to_child, planar_to_parent, planar_transform
+from fsai.fusion import SOURCE_CAMERA, SOURCE_POINTS, ConeFusion
 from fsai.mission import Mission, MissionDecision, MissionInput, Phase
 from fsai.msgs import (
     ConeArray,
@@ -248,6 +248,7 @@ class Pipeline:
         self._sides: dict[int, int] = {}  # track id -> side votes (+ left, - right)
         self._colours: dict[int, int] = {}  # track id -> the fusion's colour (not unknown)
         self._camera_only = np.zeros((0, 3))  # odom x, y, class of the last camera-only cones
+        self._band = np.zeros((0, 3))  # the last scan's cone-height band (odom x, y, z)
         self.slam = ConeSlam()
         self._lap1_map: list[np.ndarray] = []  # the car's poses in map during lap 1
         self._lap1_from: np.ndarray | None = None  # the first DRIVE pose (odom x, y)
@@ -308,6 +309,7 @@ class Pipeline:
         if self._pose is None:
             return
         p = self._pose
+        self._band = planar_to_parent(self.detector.candidate_points()[:, :3], p.x, p.y, p.yaw)
         self._tracks = self.tracker.update(cones, planar_transform(p.x, p.y, p.yaw))
         self._map(cloud.stamp, cones, p)
         self._plan(self._tracks, p)
@@ -380,12 +382,13 @@ class Pipeline:
         c, s = math.cos(p.yaw), math.sin(p.yaw)
         dx, dy = tracks["x_odom"] - p.x, tracks["y_odom"] - p.y
         tracks["x"], tracks["y"] = c * dx + s * dy, -s * dx + c * dy  # base_link now
-        fused = self.fusion.fuse(tracks, frame.cones, image=frame.image, hints=frame.hints)
+        band = planar_to_child(self._band, p.x, p.y, p.yaw)
+        fused = self.fusion.fuse(tracks, frame.cones, frame.image, hints=frame.hints, points=band)
         self.info.fused = fused
         for tid, cls in zip(fused["track_id"].tolist(), fused["class_id"].tolist(), strict=True):
             if tid >= 0 and cls != UNKNOWN_CLASS:
                 self._colours[tid] = cls
-        only = fused[fused["source"] == SOURCE_CAMERA]
+        only = fused[np.isin(fused["source"], (SOURCE_CAMERA, SOURCE_POINTS))]  # no LiDAR cone
         x = p.x + c * only["x"] - s * only["y"]
         y = p.y + s * only["x"] + c * only["y"]
         self._camera_only = np.column_stack([x, y, only["class_id"]]).astype(np.float64)

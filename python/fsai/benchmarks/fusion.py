@@ -393,6 +393,7 @@ def run_drive(
         cap = cam.capture(pose, preset, stamp=stamp)
         left, right = cap.images.left, cap.images.right
         cones = stack.lidar.detect(frame.cloud)
+        band = stack.lidar.candidate_points()
         tracks = tracker.update(cones, odom_T_base, confirmed_only=True).tracks
         detections, hints = detect_with_hints(stack.detector, left, hint_threshold)
         depth = stack.stereo.depth(left, right)
@@ -400,7 +401,7 @@ def run_drive(
         outputs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         if fusion is not None:
             t1 = time.perf_counter()
-            fused = fusion.fuse(tracks, camera_cones, image=left, hints=hints)
+            fused = fusion.fuse(tracks, camera_cones, image=left, hints=hints, points=band)
             tally.fuse_ms.append(1e3 * (time.perf_counter() - t1))
             outputs["fused"] = (_cone_xy(fused), fused["class_id"].astype(np.int64))
         tally.frame_ms.append(1e3 * (time.perf_counter() - t0))

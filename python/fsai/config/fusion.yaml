@@ -36,7 +36,9 @@ weights:  # P = (P_cam w_cam + P_lidar w_lidar) / (w_cam + w_lidar), the covaria
   camera_only_confidence: 0.5  # a box that no LiDAR cone matched
 
 depth_correction:  # the camera's depth bias, LiDAR depth / camera depth of matched pairs, online
-  enabled: true
+  # off: the simulator's camera has no scale error to learn, and with it on no fused F1 band
+  # of python -m fsai.bench fusion was higher (it learnt 0.997); for a real camera's drift
+  enabled: false
   gain: 0.05  # per pair, on the log of the ratio
   min_depth_m: 2.0  # pairs used: LiDAR depth within these; a camera depth beyond max_depth_m
   max_depth_m: 20.0  # is left as it is (the ratio was not learnt there)
@@ -54,3 +56,17 @@ colour:  # per-track colour votes (LiDAR track ids)
   # camera stage runs the detector down to hint_min_confidence for them.
   hint_min_confidence: 0.05
   hint_box_gate: 1.0
+
+
+points:  # the scan's returns in the cone-height band, projected into the image
+  # A box no LiDAR cone matched, with returns in it that agree with it, is placed at them: where
+  # the 16 rings cross a cone too few times for the LiDAR detector (beyond 14 m on flat ground).
+  enabled: true
+  box_margin_px: 2.0  # added to each side of the box
+  depth_gate_m: 1.0  # a camera cone: |return depth - its depth| < max(gate_m, fraction * depth)
+  depth_gate_fraction: 0.15
+  foot_gate_px: 2.5  # a hint (no depth): the return's ground point within max(px, fraction *
+  foot_gate_box_fraction: 0.25  # box height) rows of the box's bottom edge; a new cone
+  cluster_radius_m: 0.3  # the returns this near their median give the position
+  sigma_m: 0.1  # its standard deviation, each axis
+  confidence: 0.8  # the box's confidence times this

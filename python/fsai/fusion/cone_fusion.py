@@ -10,7 +10,10 @@ luma), so the LiDAR leads for position at range; a LiDAR-only cone keeps colour 
 its track's colour votes say otherwise) and, where the camera should have seen it, a reduced
 confidence; a camera-only cone keeps a reduced confidence. The camera's depth bias is learnt
 online from matched pairs. Boxes the detector scores below its camera-cone threshold come in
-as colour hints: they colour the LiDAR cones no camera cone matched, and nothing else.
+as colour hints: they colour the LiDAR cones no camera cone matched. The scan's raw returns in
+the cone-height band are projected into the image too: a box no LiDAR cone matched (a camera
+cone, or a hint whose bottom edge the returns' ground point agrees with) that has returns in
+it is placed at them, where the rings cross a cone too few times for the LiDAR detector.
 """
 
 from __future__ import annotations
@@ -26,8 +29,8 @@ from fsai.perception.cone_depth import CameraCone
 from fsai.perception.stereo import CameraModel
 
 FUSED_DTYPE = _core.FUSED_DTYPE
-SECTIONS = ("association", "weights", "depth_correction", "colour")
-SOURCE_LIDAR, SOURCE_CAMERA, SOURCE_BOTH = 0, 1, 2
+SECTIONS = ("association", "weights", "depth_correction", "colour", "points")
+SOURCE_LIDAR, SOURCE_CAMERA, SOURCE_BOTH, SOURCE_POINTS = 0, 1, 2, 3
 SIZE_UNKNOWN = 2  # the LiDAR's size class when a cone array has none
 DEFAULT_LIDAR_VARIANCE_M2 = 0.05**2  # for LiDAR cones that carry no covariance (CONE_DTYPE)
 
@@ -75,6 +78,14 @@ def check_fusion_config(c: _core.FusionConfig) -> None:
         raise ConfigError("fusion.colour: expected 0 < min_share <= 1 and max_tracks >= 1")
     if not (0.0 < h.hint_min_confidence <= 1.0 and h.hint_box_gate > 0.0):
         raise ConfigError("fusion.colour: expected 0 < hint_min_confidence <= 1, hint_box_gate > 0")
+    p = c.points
+    non_negative = ("box_margin_px", "depth_gate_m", "depth_gate_fraction", "foot_gate_px",
+                    "foot_gate_box_fraction")  # fmt: skip
+    for name in non_negative:
+        if not getattr(p, name) >= 0.0:
+            raise ConfigError(f"fusion.points.{name}: must be >= 0, got {getattr(p, name)}")
+    if not (p.cluster_radius_m > 0.0 and p.sigma_m > 0.0 and 0.0 <= p.confidence <= 1.0):
+        raise ConfigError("fusion.points: expected cluster_radius_m, sigma_m > 0, confidence 0..1")
 
 
 def intrinsics_of(camera: CameraModel, distortion: Sequence[float] | None = None):
@@ -145,6 +156,17 @@ def hint_rows(hints: np.ndarray | None) -> np.ndarray:
     return rows
 
 
+def point_rows(points: np.ndarray | None) -> np.ndarray:
+    """(P, 3) float64 rows for the C++ fusion from LiDAR returns (P, 3 or more: x, y, z first,
+    base_link), such as LidarConeDetector.candidate_points(); none for None."""
+    if points is None:
+        return np.empty((0, 3), dtype=np.float64)
+    points = np.asarray(points)
+    if points.ndim != 2 or points.shape[1] < 3 or not np.issubdtype(points.dtype, np.number):
+        raise ValueError(f"points must be a numeric (P, 3+) array, got shape {points.shape}")
+    return np.ascontiguousarray(points[:, :3], dtype=np.float64)
+
+
 def image_brightness(image: np.ndarray) -> float:
     """The mean luma (0..1) of an (H, W, 3) uint8 RGB image (the lighting the weights adapt to)."""
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
@@ -189,6 +211,7 @@ class ConeFusion:
         image: np.ndarray | None = None,
         lidar_ids: np.ndarray | None = None,
         hints: np.ndarray | None = None,
+        points: np.ndarray | None = None,
     ) -> np.ndarray:
         """The fused cones (FUSED_DTYPE) of one frame.
 
@@ -196,13 +219,16 @@ class ConeFusion:
         TRACK_DTYPE's ids (or `lidar_ids`) key the colour history. camera: the frame's cones
         from fsai.perception.cone_depth. image: the left image, for the lighting weight (None:
         full camera weight). hints: the detector's boxes below its camera-cone threshold
-        (DETECTION_DTYPE), which only colour LiDAR cones no camera cone matched. Cones with
-        NaN positions are left out.
+        (DETECTION_DTYPE), which colour LiDAR cones no camera cone matched. points: the LiDAR
+        scan's returns in the cone-height band (P, 3+, base_link, the same time), which place
+        the boxes no LiDAR cone matched (SOURCE_POINTS). Cones and returns with NaN positions
+        are left out.
         """
         brightness = -1.0 if image is None else image_brightness(image)
         return self._fusion.fuse(
-            lidar_rows(lidar, lidar_ids), camera_rows(camera), brightness, hint_rows(hints)
-        )
+            lidar_rows(lidar, lidar_ids), camera_rows(camera), brightness, hint_rows(hints),
+            point_rows(points),
+        )  # fmt: skip
 
     def associate(self, lidar: np.ndarray, camera: Sequence[CameraCone]) -> np.ndarray:
         """For each LiDAR cone the index of its camera cone, -1 where none (no state change)."""
