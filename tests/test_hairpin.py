@@ -130,6 +130,11 @@ def test_hairpin_arc_drives_a_u_turn_too_tight_for_the_car():
     assert math.cos(line.heading[-1]) == pytest.approx(-1.0, abs=1e-6)
     # and keeps the body off every cone along the way
     assert body_clearance(line.xy, line.heading, cones, CFG) >= CFG.min_clearance_m
+    # its widths are the track's (half of it each side), for the speed profile's width limit
+    np.testing.assert_allclose(line.width_left + line.width_right, 4.0)
+    wide, _ = u_turn(radius=4.0, half_width=2.5)
+    wide_line, _ = hairpin_arc(wide, (0.0, 0.0, 0.0), cones, CFG)
+    np.testing.assert_allclose(wide_line.width_left, 2.5)
 
 
 def test_hairpin_arc_leaves_a_drivable_path_alone():

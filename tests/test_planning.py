@@ -15,7 +15,15 @@ import pytest
 from scipy.spatial import cKDTree
 
 from fsai.pipeline import PipelineConfig
-from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
+from fsai.planning import (
+    CentrePath,
+    PathConfig,
+    SpeedProfileConfig,
+    TrackLimitConfig,
+    plan_path,
+    speed_profile,
+    track_lat_acc,
+)
 from fsai.planning.widths import distance_to_polyline
 from fsai.sim.track import CLASS_OF_COLOUR, Track, boundaries
 from fsai.sim.track_io import load_track
@@ -352,3 +360,42 @@ def test_speed_profile_in_a_constant_turn_is_the_lateral_limit() -> None:
     path = CentrePath(xy, s, theta, np.full(200, 0.05), np.ones(200), np.ones(200), False)
     v = speed_profile(path, SpeedProfileConfig(), v_start_mps=math.sqrt(8.0 / 0.05))
     np.testing.assert_allclose(v, math.sqrt(8.0 / 0.05))
+
+
+def _turn(curvature: np.ndarray, half_width: float = 2.5) -> CentrePath:
+    """A path of the given curvature per sample (0.5 m apart), from the origin along +x."""
+    n = len(curvature)
+    s = 0.5 * np.arange(n)
+    heading = np.r_[0.0, np.cumsum(curvature[:-1] * 0.5)]
+    xy = np.column_stack([np.cumsum(np.cos(heading)), np.cumsum(np.sin(heading))]) * 0.5
+    half = np.full(n, half_width)
+    return CentrePath(xy, s, heading, curvature, half, half.copy(), False)
+
+
+def test_the_lateral_limit_grows_with_the_narrowest_track_seen() -> None:
+    n = 200
+    path = _turn(np.full(n, 0.05))  # a constant turn (1 / 20 m), 5 m wide but at one sample
+    limits = TrackLimitConfig(wide_lat_acc_mps2=9.0, narrow_m=3.8, wide_m=4.4)
+    lat = {}
+    for least in (3.5, 3.8, 4.1, 4.4, 5.0):
+        path.width_left[100] = least - 2.5
+        lat[least] = track_lat_acc(path, 5.0, limits)
+        assert lat[least].shape == (n,) and np.all(lat[least] == lat[least][0])
+    assert [lat[w][0] for w in (3.5, 3.8, 4.4, 5.0)] == [5.0, 5.0, 9.0, 9.0]
+    assert lat[4.1][0] == pytest.approx(7.0)
+    cfg = SpeedProfileConfig(max_lat_acc_mps2=5.0)
+    v = speed_profile(path, cfg, v_start_mps=math.sqrt(7.0 / 0.05), lat_acc_mps2=lat[4.1])
+    np.testing.assert_allclose(v, math.sqrt(7.0 / 0.05), rtol=1e-9)
+    with pytest.raises(ValueError, match="lat_acc_mps2"):
+        speed_profile(path, cfg, lat_acc_mps2=lat[4.1][:-1])
+    with pytest.raises(ValueError, match="lat_acc_mps2"):
+        speed_profile(path, cfg, lat_acc_mps2=np.zeros(n))
+
+
+def test_an_s_bend_keeps_the_narrow_tracks_limit() -> None:
+    limits = TrackLimitConfig(s_bend_curvature_1pm=0.15)
+    left_then_right = np.r_[np.full(20, 0.2), np.full(20, -0.2)]
+    assert np.all(track_lat_acc(_turn(left_then_right), 5.0, limits) == 5.0)
+    gentle = np.r_[np.full(20, 0.2), np.full(20, -0.1)]  # the second bend is mild
+    assert np.all(track_lat_acc(_turn(gentle), 5.0, limits) == limits.wide_lat_acc_mps2)
+    assert track_lat_acc(_turn(np.zeros(0)), 5.0, limits).shape == (0,)

@@ -46,11 +46,12 @@ from fsai.msgs import (
 from fsai.perception.camera import CameraConeStage, CameraFrame
 from fsai.perception.lidar import SIZE_LARGE, ConeTracker, LidarConeDetector
 from fsai.perception.stereo import CameraModel
-from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, plan_path, speed_profile
+from fsai.planning import CentrePath, PathConfig, SpeedProfileConfig, TrackLimitConfig, plan_path
 from fsai.planning.hairpin import HairpinConfig, HairpinPlanner
 from fsai.planning.min_curvature import min_curvature_path
 from fsai.planning.path import centre_path_of, one_loop, path_ahead
 from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
+from fsai.planning.speed_profile import speed_profile, track_lat_acc
 from fsai.sim.vehicle import VehicleCommand
 from fsai.slam import ConeSlam
 
@@ -92,7 +93,7 @@ class PipelineConfig:
     abort_brake_pct: float = 60.0  # a fault: brake to rest
     ebs_brake_pct: float = 100.0
     path_ahead_m: float = 30.0  # of the path, the part handed to pure pursuit
-    path_end_speed_mps: float = 3.0  # the speed profile's speed at the end of the seen path
+    path_end_speed_mps: float = 5.0  # at the end of the seen path (3.0 before: eufs_hairpin 5.9)
     speed_preview_s: float = 0.2  # the target speed is the profile's this far ahead
     stuck_s: float = 5.0  # wanting to move but at rest this long: the car is stuck
     # The planner gets the cones up to this far behind the car: it triangulates only those
@@ -159,6 +160,12 @@ class PipelineConfig:
     profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=5.0, max_speed_mps=10.0)
     )
+    # The local path's lateral limit, from the track it sees: from the profile's up to 9 m/s^2
+    # where its narrowest width is 4 m or more, not in S-bends (fsai.planning.speed_profile).
+    # Measured (autocross): 6.5 m/s^2 on every path hit cones on fssim_thin (its paths 3.0 m
+    # wide at the median), 9 hit 4 in eufs_b_shape's S-bend; 5 everywhere left eufs_hairpin
+    # at 5.2 m/s, peanut at 5.7.
+    track_limits: TrackLimitConfig = field(default_factory=TrackLimitConfig)
 
 
 @dataclass
@@ -436,8 +443,9 @@ class Pipeline:
             return
         speed = math.hypot(p.vx, p.vy)
         self._path, self._path_t = path, self._t
-        self._speeds = speed_profile(path, self.config.profile, v_start_mps=speed,
-                                     v_end_mps=self.config.path_end_speed_mps)  # fmt: skip
+        lat = track_lat_acc(path, cfg.profile.max_lat_acc_mps2, cfg.track_limits)
+        end = cfg.path_end_speed_mps
+        self._speeds = speed_profile(path, cfg.profile, speed, end, lat_acc_mps2=lat)
 
     def _on_raceline(self) -> bool:
         return (

@@ -83,3 +83,16 @@ class SpeedProfileConfig:
     max_decel_mps2: float = 6.0
     max_speed_mps: float = 15.0
     min_speed_mps: float = 2.0  # the lateral limit never goes below this
+
+
+@dataclass(frozen=True)
+class TrackLimitConfig:
+    """The local path's lateral limit from the track it sees
+    (:func:`fsai.planning.speed_profile.track_lat_acc`), above the profile's own (the narrow
+    track's) limit."""
+
+    wide_lat_acc_mps2: float = 9.0  # from wide_m on
+    narrow_m: float = 3.4  # the profile's own limit up to this (the path's narrowest width)
+    wide_m: float = 4.0
+    # A path that bends both ways tighter than this (an S-bend) keeps the profile's own limit.
+    s_bend_curvature_1pm: float = 0.15

@@ -175,24 +175,27 @@ def _exit(path: CentrePath, last_tight: int, config: HairpinConfig) -> int:
     return min(int(np.searchsorted(path.s, s_exit)), len(path.xy) - 1)
 
 
-def _to_path(samples: np.ndarray) -> CentrePath:
-    """A candidate's samples as a CentrePath (its widths unknown: 1 m each side), with the
-    arc's exact headings (``centre_path_of`` would take the chords': a little behind on the
-    arc, and a step in curvature where the arc meets a straight)."""
+def _to_path(samples: np.ndarray, centre: CentrePath) -> CentrePath:
+    """A candidate's samples as a CentrePath, with the arc's exact headings
+    (``centre_path_of`` would take the chords': a little behind on the arc, and a step in
+    curvature where the arc meets a straight). Its widths: half the track's width at the
+    centre path's nearest sample, each side (the speed profile reads the track's width)."""
     xy, heading = samples[:, :2], samples[:, 2]
     step = np.hypot(*np.diff(xy, axis=0).T)
     keep = np.r_[True, step > 1e-6]
     xy, heading = xy[keep], heading[keep]
     s = np.r_[0.0, np.cumsum(np.hypot(*np.diff(xy, axis=0).T))]
     curvature = np.r_[np.diff(heading) / np.maximum(np.diff(s), 1e-6), 0.0]
-    ones = np.ones(len(xy))
+    d = xy[:, None, :] - centre.xy[None, :, :]
+    j = np.argmin(np.hypot(d[..., 0], d[..., 1]), axis=1)
+    half = 0.5 * (centre.width_left[j] + centre.width_right[j])
     return CentrePath(
         xy=xy,
         s=s,
         heading=np.angle(np.exp(1j * heading)),
         curvature=curvature,
-        width_left=ones,
-        width_right=ones.copy(),
+        width_left=half,
+        width_right=half.copy(),
         closed=False,
     )
 
@@ -254,7 +257,7 @@ def hairpin_arc(
                 continue
             clearance = body_clearance(samples[1:, :2], samples[1:, 2], cones, cfg)
             if best is None or clearance > best[1]:
-                best = (_to_path(samples), clearance)
+                best = (_to_path(samples, path), clearance)
     if best is None or best[1] < cfg.min_clearance_m:
         return None
     return best

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fsai.planning.config import SpeedProfileConfig
+from fsai.planning.config import SpeedProfileConfig, TrackLimitConfig
 from fsai.planning.path import CentrePath
 
 
@@ -18,16 +18,40 @@ def _forward(v: np.ndarray, ds: np.ndarray, accel: float) -> np.ndarray:
     return out
 
 
+def track_lat_acc(path: CentrePath, base_mps2: float, limits: TrackLimitConfig) -> np.ndarray:
+    """A lateral-acceleration limit (m/s^2) for the path from the track it sees, at every
+    sample ((N,), one value).
+
+    The path's width is the least over its samples of its widths left plus right:
+    ``base_mps2`` up to ``limits.narrow_m``, ``limits.wide_lat_acc_mps2`` from
+    ``limits.wide_m``, linear between. The wider the track, the more room for the car to run
+    off its line at speed; but through an S-bend (the path bending both ways tighter than
+    ``limits.s_bend_curvature_1pm``), where the car must swing its yaw from one side to the
+    other, ``base_mps2`` whatever the width.
+    """
+    n = len(path.s)
+    k = np.nan_to_num(path.curvature)
+    s_bend = n > 0 and min(k.max(), -k.min()) > limits.s_bend_curvature_1pm
+    if n == 0 or s_bend:
+        return np.full(n, base_mps2)
+    least = float(np.nan_to_num(path.width_left + path.width_right, nan=0.0).min())
+    span = max(limits.wide_m - limits.narrow_m, 1e-6)
+    share = min(max((least - limits.narrow_m) / span, 0.0), 1.0)
+    return np.full(n, base_mps2 + (limits.wide_lat_acc_mps2 - base_mps2) * share)
+
+
 def speed_profile(
     path: CentrePath,
     config: SpeedProfileConfig = SpeedProfileConfig(),  # noqa: B008 - frozen, so a safe default
     v_start_mps: float = 0.0,
     v_end_mps: float | None = None,
+    lat_acc_mps2: np.ndarray | None = None,
 ) -> np.ndarray:
     """Target speeds (m/s) at the path's samples.
 
     The speed is first limited by the lateral acceleration, ``v**2 * |curvature| <=
-    max_lat_acc_mps2`` (never below ``min_speed_mps``, never above ``max_speed_mps``), then by
+    max_lat_acc_mps2`` (or ``lat_acc_mps2``'s value at each sample, where given; never below
+    ``min_speed_mps``, never above ``max_speed_mps``), then by
     a forward pass (``max_accel_mps2`` from ``v_start_mps`` at the first sample) and a backward
     pass (``max_decel_mps2``, towards ``v_end_mps`` at the last sample if given).
 
@@ -44,6 +68,9 @@ def speed_profile(
         The car's speed at the first sample (open paths).
     v_end_mps
         The speed to be down to at the last sample (open paths); None for no limit.
+    lat_acc_mps2
+        (N,) lateral-acceleration limits instead of ``config.max_lat_acc_mps2``, such as
+        :func:`track_lat_acc`'s.
 
     Returns
     -------
@@ -54,8 +81,13 @@ def speed_profile(
     if n == 0:
         return np.zeros(0)
     kappa = np.abs(np.nan_to_num(path.curvature))
+    limit = config.max_lat_acc_mps2
+    if lat_acc_mps2 is not None:
+        limit = np.asarray(lat_acc_mps2, float)
+        if limit.shape != (n,) or not np.all(limit > 0.0):
+            raise ValueError(f"lat_acc_mps2 must be ({n},) positive limits, got {limit.shape}")
     with np.errstate(divide="ignore"):
-        v = np.sqrt(config.max_lat_acc_mps2 / kappa)
+        v = np.sqrt(limit / kappa)
     v = np.clip(v, config.min_speed_mps, config.max_speed_mps)
     if path.closed and n > 1:
         ds = np.r_[np.diff(path.s), np.hypot(*(path.xy[0] - path.xy[-1]))]
