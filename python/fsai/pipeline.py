@@ -153,6 +153,9 @@ class PipelineConfig:
     raceline_tight_above_1pm: float = 0.3
     raceline_tight_before_m: float = 12.0
     raceline_tight_after_m: float = 4.0
+    # there, the profile's own lateral limit and this speed at the seen path's end (not lap 1's
+    # track_limits and path_end_speed_mps: with those fssim_thin hit a cone in lap 2)
+    raceline_tight_end_speed_mps: float = 3.0
     raceline_profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=9.5, max_speed_mps=17.0)
     )
@@ -162,9 +165,8 @@ class PipelineConfig:
     )
     # The local path's lateral limit, from the track it sees: from the profile's up to 9 m/s^2
     # where its narrowest width is 4 m or more, not in S-bends (fsai.planning.speed_profile).
-    # Measured (autocross): 6.5 m/s^2 on every path hit cones on fssim_thin (its paths 3.0 m
-    # wide at the median), 9 hit 4 in eufs_b_shape's S-bend; 5 everywhere left eufs_hairpin
-    # at 5.2 m/s, peanut at 5.7.
+    # Measured (autocross): 6.5 m/s^2 on every path hit cones on fssim_thin (paths 3.0 m wide),
+    # 9 hit 4 in eufs_b_shape's S-bend; 5 everywhere left eufs_hairpin at 5.2 m/s, peanut 5.7.
     track_limits: TrackLimitConfig = field(default_factory=TrackLimitConfig)
 
 
@@ -443,8 +445,10 @@ class Pipeline:
             return
         speed = math.hypot(p.vx, p.vy)
         self._path, self._path_t = path, self._t
-        lat = track_lat_acc(path, cfg.profile.max_lat_acc_mps2, cfg.track_limits)
-        end = cfg.path_end_speed_mps
+        lat, end = None, cfg.raceline_tight_end_speed_mps  # a raceline lap's tight bend
+        if not self._on_raceline():
+            lat = track_lat_acc(path, cfg.profile.max_lat_acc_mps2, cfg.track_limits)
+            end = cfg.path_end_speed_mps
         self._speeds = speed_profile(path, cfg.profile, speed, end, lat_acc_mps2=lat)
 
     def _on_raceline(self) -> bool:
