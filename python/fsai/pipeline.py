@@ -94,6 +94,9 @@ class PipelineConfig:
     ebs_brake_pct: float = 100.0
     path_ahead_m: float = 30.0  # of the path, the part handed to pure pursuit
     path_end_speed_mps: float = 5.0  # at the end of the seen path (3.0 before: eufs_hairpin 5.9)
+    # A mission of several laps keeps 3 m/s there and the profile's own lateral limit (not
+    # track_limits): with them, in lap 1 or in all, fssim_thin's trackdrive hit a cone in lap 2.
+    laps_end_speed_mps: float = 3.0
     speed_preview_s: float = 0.2  # the target speed is the profile's this far ahead
     stuck_s: float = 5.0  # wanting to move but at rest this long: the car is stuck
     # The planner gets the cones up to this far behind the car: it triangulates only those
@@ -153,9 +156,6 @@ class PipelineConfig:
     raceline_tight_above_1pm: float = 0.3
     raceline_tight_before_m: float = 12.0
     raceline_tight_after_m: float = 4.0
-    # there, the profile's own lateral limit and this speed at the seen path's end (not lap 1's
-    # track_limits and path_end_speed_mps: with those fssim_thin hit a cone in lap 2)
-    raceline_tight_end_speed_mps: float = 3.0
     raceline_profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=9.5, max_speed_mps=17.0)
     )
@@ -163,8 +163,8 @@ class PipelineConfig:
     profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=5.0, max_speed_mps=10.0)
     )
-    # The local path's lateral limit, from the track it sees: from the profile's up to 9 m/s^2
-    # where its narrowest width is 4 m or more, not in S-bends (fsai.planning.speed_profile).
+    # A single lap's local lateral limit, from the track it sees: the profile's, up to 9 m/s^2
+    # where the path's narrowest width is 4 m or more, not in S-bends (planning.speed_profile).
     # Measured (autocross): 6.5 m/s^2 on every path hit cones on fssim_thin (paths 3.0 m wide),
     # 9 hit 4 in eufs_b_shape's S-bend; 5 everywhere left eufs_hairpin at 5.2 m/s, peanut 5.7.
     track_limits: TrackLimitConfig = field(default_factory=TrackLimitConfig)
@@ -445,8 +445,8 @@ class Pipeline:
             return
         speed = math.hypot(p.vx, p.vy)
         self._path, self._path_t = path, self._t
-        lat, end = None, cfg.raceline_tight_end_speed_mps  # a raceline lap's tight bend
-        if not self._on_raceline():
+        lat, end = None, cfg.laps_end_speed_mps
+        if self.mission.target_laps() == 1:
             lat = track_lat_acc(path, cfg.profile.max_lat_acc_mps2, cfg.track_limits)
             end = cfg.path_end_speed_mps
         self._speeds = speed_profile(path, cfg.profile, speed, end, lat_acc_mps2=lat)
