@@ -80,6 +80,18 @@ std::optional<Eigen::Vector2d> cluster_centre(const std::vector<Eigen::Vector2d>
   return count > 0 ? Eigen::Vector2d(total / count) : nearest;
 }
 
+// The position of the returns inside `box` (widened by `margin`) that `agrees` accepts.
+template <typename View, typename Agrees>
+std::optional<Eigen::Vector2d> returns_in_box(const Eigen::Vector4d& box,
+                                              const std::vector<View>& points, double margin,
+                                              double radius, const Agrees& agrees) {
+  std::vector<Eigen::Vector2d> xy;
+  for (const View& v : points) {
+    if (inside_box(box, v.pixel, margin) && agrees(v)) xy.push_back(v.xy);
+  }
+  return cluster_centre(xy, radius);
+}
+
 }  // namespace
 
 double image_brightness(const std::uint8_t* rgb, int height, int width, int row_stride_bytes,
@@ -182,13 +194,8 @@ std::optional<Eigen::Vector2d> ConeFusion::returns_for_cone(
   const PointConfig& p = config_.points;
   if (!(c.depth_m > 0.0)) return std::nullopt;
   const double gate = std::max(p.depth_gate_m, p.depth_gate_fraction * c.depth_m);
-  std::vector<Eigen::Vector2d> xy;
-  for (const PointView& v : points) {
-    if (inside_box(c.box, v.pixel, p.box_margin_px) && std::abs(v.depth_m - c.depth_m) < gate) {
-      xy.push_back(v.xy);
-    }
-  }
-  return cluster_centre(xy, p.cluster_radius_m);
+  return returns_in_box(c.box, points, p.box_margin_px, p.cluster_radius_m,
+                        [&](const PointView& v) { return std::abs(v.depth_m - c.depth_m) < gate; });
 }
 
 std::optional<Eigen::Vector2d> ConeFusion::returns_for_hint(
@@ -196,13 +203,9 @@ std::optional<Eigen::Vector2d> ConeFusion::returns_for_hint(
   const PointConfig& p = config_.points;
   // a hint has no depth: a return on its cone stands over the ground at the box's bottom row
   const double gate = std::max(p.foot_gate_px, p.foot_gate_box_fraction * (h.box[3] - h.box[1]));
-  std::vector<Eigen::Vector2d> xy;
-  for (const PointView& v : points) {
-    if (inside_box(h.box, v.pixel, p.box_margin_px) && std::abs(v.foot_row - h.box[3]) <= gate) {
-      xy.push_back(v.xy);
-    }
-  }
-  return cluster_centre(xy, p.cluster_radius_m);
+  return returns_in_box(
+      h.box, points, p.box_margin_px, p.cluster_radius_m,
+      [&](const PointView& v) { return std::abs(v.foot_row - h.box[3]) <= gate; });
 }
 
 double ConeFusion::box_offset(const LidarView& l, const Eigen::Vector4d& box) const {

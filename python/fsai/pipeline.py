@@ -318,7 +318,8 @@ class Pipeline:
         if self._pose is None:
             return
         p = self._pose
-        self._band = planar_to_parent(self.detector.candidate_points()[:, :3], p.x, p.y, p.yaw)
+        if self.fusion is not None:  # the band is the fusion's only
+            self._band = planar_to_parent(self.detector.candidate_points()[:, :3], p.x, p.y, p.yaw)
         self._tracks = self.tracker.update(cones, planar_transform(p.x, p.y, p.yaw))
         self._map(cloud.stamp, cones, p)
         self._plan(self._tracks, p)
@@ -388,9 +389,8 @@ class Pipeline:
         if self._tracks is None:
             return
         tracks = self._tracks.tracks.copy()
-        c, s = math.cos(p.yaw), math.sin(p.yaw)
-        dx, dy = tracks["x_odom"] - p.x, tracks["y_odom"] - p.y
-        tracks["x"], tracks["y"] = c * dx + s * dy, -s * dx + c * dy  # base_link now
+        odom_xy = np.column_stack([tracks["x_odom"], tracks["y_odom"]])
+        tracks["x"], tracks["y"] = planar_to_child(odom_xy, p.x, p.y, p.yaw).T  # base_link now
         band = planar_to_child(self._band, p.x, p.y, p.yaw)
         fused = self.fusion.fuse(tracks, frame.cones, frame.image, hints=frame.hints, points=band)
         self.info.fused = fused
@@ -398,9 +398,8 @@ class Pipeline:
             if tid >= 0 and cls != UNKNOWN_CLASS:
                 self._colours[tid] = cls
         only = fused[np.isin(fused["source"], (SOURCE_CAMERA, SOURCE_POINTS))]  # no LiDAR cone
-        x = p.x + c * only["x"] - s * only["y"]
-        y = p.y + s * only["x"] + c * only["y"]
-        self._camera_only = np.column_stack([x, y, only["class_id"]]).astype(np.float64)
+        xy = planar_to_parent(np.column_stack([only["x"], only["y"]]), p.x, p.y, p.yaw)
+        self._camera_only = np.column_stack([xy, only["class_id"]]).astype(np.float64)
 
     def _plan(self, tracks: TrackedConeArray, p: Pose2D) -> None:
         """The local centre path from the tracked cones around the car, and its speeds."""
