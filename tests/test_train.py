@@ -100,4 +100,76 @@ def test_nothing_but_train_imports_ultralytics() -> None:
         for path in package.rglob("*.py")
         if re.search(r"^\s*(import|from)\s+(ultralytics|torch)\b", path.read_text(), re.M)
     ]
-    assert users == ["perception/train.py"]
+    # the two training tools; nothing else imports them, so the stack never loads ultralytics
+    tools = ["perception/onnx_checkpoint.py", "perception/train.py"]
+    assert sorted(users) == tools
+    importers = [
+        path.relative_to(package).as_posix()
+        for path in package.rglob("*.py")
+        if re.search(r"^\s*(import|from)\s+fsai\.perception\.(train|onnx_checkpoint)\b",
+                     path.read_text(), re.M)
+    ]  # fmt: skip
+    assert set(importers) <= set(tools)
+
+
+@pytest.mark.skipif(not HAVE_TRAINING, reason="ultralytics/torch/onnx (extra 'training') missing")
+def test_checkpoint_recovered_from_the_shipped_onnx_reproduces_it(tmp_path: Path) -> None:
+    import torch
+
+    from fsai.perception.onnx_checkpoint import calibration_blobs, recover
+    from fsai.perception.train import offline_ultralytics
+
+    cfg = load_dataset_config()
+    cfg.images, cfg.unseen_images, cfg.images_per_world = 8, 0, 4
+    cfg.split_fractions = (1.0, 0.0, 0.0)
+    build_dataset(tmp_path / "data", cfg, seed=3, progress=False)
+    images = tmp_path / "data" / "images" / "train"
+    out = tmp_path / "shipped.pt"
+    r = recover(SHIPPED, images, out, calibration_images=8, check_images=4)
+    assert (r.tensors, r.batch_norms, r.images) == (127, 57, 8)
+    assert r.max_output > 100.0  # box coordinates in input pixels
+    assert r.max_abs_diff < 1e-4 * r.max_output  # float32: the same network as the ONNX file
+
+    # the saved checkpoint (float16, as ultralytics saves) loads and detects as the ONNX does
+    offline_ultralytics(tmp_path)
+    from ultralytics import YOLO
+
+    model = YOLO(str(out)).model.float().eval()
+    assert model.names == {0: "orange", 1: "yellow", 2: "blue", 3: "large_orange", 4: "unknown"}
+    blob = calibration_blobs(images, 1, (384, 640))
+    (ref,) = _session(SHIPPED).run(None, {"images": blob})
+    with torch.no_grad():
+        got = model(torch.from_numpy(blob))[0].numpy()
+    assert np.abs(got[:, 4:] - ref[:, 4:]).max() < 0.01  # class scores
+    confident = ref[0, 4:].max(axis=0) > 0.5
+    assert confident.sum() > 0  # the shipped model finds cones in a rendered image
+    assert np.abs(got[0, :4, confident] - ref[0, :4, confident]).max() < 1.0  # px
+
+    # batch norms in train mode: their batch statistics start near the recovered running ones
+    model.train()
+    bn = next(m for m in model.modules() if isinstance(m, torch.nn.BatchNorm2d))
+    mean_before = bn.running_mean.clone()
+    bn.momentum = 1.0  # running stats := this batch's
+    with torch.no_grad():
+        model(torch.from_numpy(calibration_blobs(images, 8, (384, 640))))
+    scale = bn.running_var.sqrt().clamp(min=1e-3)
+    assert float(((bn.running_mean - mean_before).abs() / scale).median()) < 0.2
+
+
+@pytest.mark.skipif(not HAVE_TRAINING, reason="ultralytics/torch/onnx (extra 'training') missing")
+def test_checkpoint_recovery_rejects_bad_input(tmp_path: Path) -> None:
+    from fsai.perception.onnx_checkpoint import recover
+
+    with pytest.raises(FileNotFoundError, match=r"no \.png images"):
+        recover(SHIPPED, tmp_path, tmp_path / "x.pt")
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    with pytest.raises(ValueError, match="not a readable image"):
+        recover(SHIPPED, tmp_path, tmp_path / "x.pt")
+    cfg = load_dataset_config()
+    cfg.images, cfg.unseen_images, cfg.images_per_world = 2, 0, 2
+    cfg.split_fractions = (1.0, 0.0, 0.0)
+    build_dataset(tmp_path / "data", cfg, seed=4, progress=False)
+    with pytest.raises(ValueError, match="ONNX"):  # another architecture's shapes
+        recover(SHIPPED, tmp_path / "data" / "images" / "train", tmp_path / "x.pt",
+                model_yaml=Path("yolov8n.yaml"), calibration_images=2)  # fmt: skip
+    assert not (tmp_path / "x.pt").exists()

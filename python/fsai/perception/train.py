@@ -44,6 +44,7 @@ class TrainConfig:
     imgsz: int = 640  # training size (square mosaics); 640 keeps the native 640 px width
     batch: int = 16
     workers: int = 2  # data-loader processes (ultralytics uses none when training on a CPU)
+    threads: int = 0  # torch threads on a CPU; 0: every core (ultralytics would leave one idle)
     seed: int = 0
     device: str = "cpu"  # "cpu", or a CUDA index such as "0"
     patience: int = 100  # epochs without val improvement before stopping early
@@ -157,11 +158,19 @@ def _finished(checkpoint: Path) -> bool:
     return torch.load(checkpoint, map_location="cpu", weights_only=False).get("epoch", -1) == -1
 
 
+def _set_cpu_threads(threads: int) -> None:
+    """The torch threads ultralytics sets for CPU training (its own choice: cores - 1)."""
+    import ultralytics.utils.torch_utils as torch_utils
+
+    torch_utils.NUM_THREADS = threads if threads > 0 else max(1, os.cpu_count() or 1)
+
+
 def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train (or resume), validate, export; returns the summary written to metrics.json."""
     out = Path(cfg.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     offline_ultralytics(out)
+    _set_cpu_threads(cfg.threads)
     from ultralytics import YOLO
 
     data = Path(cfg.data).resolve()
@@ -280,6 +289,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--imgsz", type=int, default=d.imgsz)
     ap.add_argument("--batch", type=int, default=d.batch)
     ap.add_argument("--workers", type=int, default=d.workers)
+    ap.add_argument("--threads", type=int, default=d.threads,
+                    help="torch threads on a CPU (default: every core)")  # fmt: skip
     ap.add_argument("--seed", type=int, default=d.seed)
     ap.add_argument("--device", default=d.device, help="cpu, or a CUDA index such as 0")
     ap.add_argument("--patience", type=int, default=d.patience)
@@ -300,6 +311,7 @@ def main(argv: list[str] | None = None) -> int:
         imgsz=a.imgsz,
         batch=a.batch,
         workers=a.workers,
+        threads=a.threads,
         seed=a.seed,
         device=a.device,
         patience=a.patience,
