@@ -204,8 +204,8 @@ def _input_hw(onnx_path: Path) -> tuple[int, int]:
     """The ONNX model's static input height and width."""
     import onnxruntime as ort
 
-    shape = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    dims = shape.get_inputs()[0].shape
+    session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    dims = session.get_inputs()[0].shape
     if not all(isinstance(d, int) for d in dims[2:]):
         raise ValueError(f"{onnx_path}: input shape {dims} is not static")
     return int(dims[2]), int(dims[3])
