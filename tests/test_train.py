@@ -173,3 +173,14 @@ def test_checkpoint_recovery_rejects_bad_input(tmp_path: Path) -> None:
         recover(SHIPPED, tmp_path / "data" / "images" / "train", tmp_path / "x.pt",
                 model_yaml=Path("yolov8n.yaml"), calibration_images=2)  # fmt: skip
     assert not (tmp_path / "x.pt").exists()
+
+    # a tensor missing from the ONNX file would leave a layer untrained: refused
+    from ultralytics import YOLO
+
+    from fsai.perception.onnx_checkpoint import DEFAULT_YAML, _load_fused, onnx_weights
+
+    fused = YOLO(str(DEFAULT_YAML), task="detect").model.fuse(verbose=False)
+    weights = onnx_weights(SHIPPED)
+    del weights["model.0.conv.bias"]
+    with pytest.raises(ValueError, match=r"model\.0\.conv\.bias"):
+        _load_fused(fused, weights)

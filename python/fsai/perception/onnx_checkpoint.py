@@ -33,6 +33,7 @@ from fsai.perception.classes import CLASS_NAMES
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 DEFAULT_ONNX = MODELS_DIR / "cones_yolov8.onnx"
 DEFAULT_YAML = MODELS_DIR / "cones_yolov8pico.yaml"
+MAX_REL_DIFF = 1e-3  # float32 rebuilds of the shipped model: 1e-6 of the output scale
 
 
 @dataclass(frozen=True)
@@ -83,13 +84,13 @@ def _conv_layers(model: Any) -> dict[str, Any]:
 
 
 def _load_fused(fused: Any, weights: dict[str, np.ndarray]) -> int:
-    """Copy every ONNX tensor into the fused model's parameter of the same name."""
+    """Copy the ONNX tensors into the fused model: the same names, shapes and nothing left out."""
     import torch
 
     params = dict(fused.state_dict())
-    missing = [k for k in weights if k not in params]
-    if missing:
-        raise ValueError(f"ONNX tensors with no parameter in the model: {missing[:5]}")
+    unmatched = sorted(set(weights) ^ set(params))
+    if unmatched:
+        raise ValueError(f"ONNX tensors and model parameters differ: {unmatched[:5]}")
     for name, value in weights.items():
         if tuple(params[name].shape) != value.shape:
             raise ValueError(f"{name}: ONNX {value.shape}, model {tuple(params[name].shape)}")
@@ -146,12 +147,10 @@ def _unfold(model: Any, fused: Any, stats: dict[str, tuple[Any, Any]]) -> int:
     return count
 
 
-def _max_diff(model: Any, blobs: np.ndarray, onnx_path: Path) -> tuple[float, float]:
+def _max_diff(model: Any, blobs: np.ndarray, session: Any) -> tuple[float, float]:
     """Largest |torch - onnxruntime| and largest |onnxruntime| over the images' outputs."""
-    import onnxruntime as ort
     import torch
 
-    session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     name = session.get_inputs()[0].name
     worst, scale = 0.0, 0.0
     with torch.no_grad():
@@ -173,9 +172,14 @@ def recover(
     check_images: int = 8,
     batch: int = 16,
 ) -> Recovery:
-    """Write ``out``, an ultralytics checkpoint of ``model_yaml`` with the ONNX file's weights."""
+    """Write ``out``, an ultralytics checkpoint of ``model_yaml`` with the ONNX file's weights.
+
+    Raises ValueError, writing nothing, when the rebuilt model does not reproduce the ONNX one
+    (outputs further apart than ``MAX_REL_DIFF`` of their scale) or their tensors differ.
+    """
     import copy
 
+    import onnxruntime as ort
     import torch
 
     from fsai.perception.train import offline_ultralytics
@@ -183,8 +187,8 @@ def recover(
     offline_ultralytics(out.parent)
     from ultralytics import YOLO
 
-    session_hw = _input_hw(onnx_path)
-    blobs = calibration_blobs(images, calibration_images, session_hw)
+    session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    blobs = calibration_blobs(images, calibration_images, _input_hw(session, onnx_path))
     yolo = YOLO(str(model_yaml), task="detect")
     model = yolo.model.float().eval()
     model.names = dict(enumerate(CLASS_NAMES))
@@ -193,18 +197,20 @@ def recover(
         tensors = _load_fused(fused, onnx_weights(onnx_path))
         stats = _output_stats(fused, blobs, batch)
         norms = _unfold(model, fused, stats)
-    worst, scale = _max_diff(model, blobs[:check_images], onnx_path)
+    worst, scale = _max_diff(model, blobs[:check_images], session)
+    if worst > MAX_REL_DIFF * max(scale, 1.0):
+        raise ValueError(
+            f"the rebuilt model does not reproduce {onnx_path}: outputs {worst:.3g} apart "
+            f"(scale {scale:.3g}); is {model_yaml} its architecture?"
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     yolo.ckpt = {}
     yolo.save(str(out))
     return Recovery(tensors, norms, len(blobs), worst, scale)
 
 
-def _input_hw(onnx_path: Path) -> tuple[int, int]:
+def _input_hw(session: Any, onnx_path: Path) -> tuple[int, int]:
     """The ONNX model's static input height and width."""
-    import onnxruntime as ort
-
-    session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     dims = session.get_inputs()[0].shape
     if not all(isinstance(d, int) for d in dims[2:]):
         raise ValueError(f"{onnx_path}: input shape {dims} is not static")
@@ -223,14 +229,15 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.calibration_images < 1:
         ap.error("--calibration-images must be at least 1")
-    r = recover(a.onnx, a.images, a.out, a.model, a.calibration_images)
+    try:
+        r = recover(a.onnx, a.images, a.out, a.model, a.calibration_images)
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     print(
         f"{a.out}: {r.tensors} tensors, {r.batch_norms} batch norms from {r.images} images; "
         f"max |torch - onnxruntime| {r.max_abs_diff:.2e} (outputs up to {r.max_output:.1f})"
     )
-    if r.max_abs_diff > 1e-2 * max(r.max_output, 1.0):
-        print("the checkpoint does not reproduce the ONNX model", file=sys.stderr)
-        return 1
     return 0
 
 
