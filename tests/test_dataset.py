@@ -18,6 +18,7 @@ from fsai.perception.dataset import (
     dataset_config_from_mapping,
     load_dataset_config,
 )
+from fsai.perception.detector import load_detector_settings
 from fsai.sim.camera_sensor import StereoCamera
 from fsai.sim.sensor_config import CameraConfig, SensorsConfig
 from fsai.sim.synthetic_lidar import LARGE_CONE, SMALL_CONE
@@ -119,6 +120,8 @@ def test_files_labels_and_meta_agree(dataset: Path) -> None:
         assert key in data
     cfg = _tiny_config()
     k = np.asarray(meta["camera"]["K"])
+    # the detector searches below this row only (detector.yaml's roi_top_fraction: the sky)
+    roi_row = 360 * load_detector_settings().inference.roi_top_fraction
     labelled = 0
     for record in meta["images"]:
         split = record["split"]
@@ -131,6 +134,7 @@ def test_files_labels_and_meta_agree(dataset: Path) -> None:
             assert record["track"] not in cfg.scenes.unseen_tracks
             assert record["lighting"] in cfg.scenes.train_lighting
         lines = (dataset / record["label"]).read_text().split("\n")[:-1]
+        assert all(b["box_px"][1] >= roi_row for b in record["boxes"])  # every visible cone
         boxes = [b for b in record["boxes"] if b["labelled"]]
         assert len(lines) == len(boxes)
         for line, box in zip(lines, boxes, strict=True):

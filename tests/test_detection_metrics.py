@@ -166,6 +166,7 @@ def test_the_bench_stage_on_a_folder(tmp_path: Path) -> None:
             (tmp_path / f"data/labels/{split}/{i:06d}.txt").write_text(lines)
     settings = load_detector_settings()
     settings.inference.intra_op_threads = 1
+    settings.inference.roi_top_fraction = 0.0  # the whole image, as the boxes above assume
     settings.evaluation.latency_images, settings.evaluation.latency_repeat = 1, 2
     result = bench.run(tmp_path / "data", model, tmp_path / "plots", settings=settings)
     for suffix in ("", "_unseen"):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -27,7 +28,8 @@ from fsai.perception.detector import (
 )
 from onnx_models import constant_model, yolo_rows
 
-CONFIG = dataclasses.replace(DetectorConfig(), intra_op_threads=1)
+# the constant models' boxes below are placed for the whole image in a 640 x 384 input
+CONFIG = dataclasses.replace(DetectorConfig(), intra_op_threads=1, roi_top_fraction=0.0)
 IMAGE = np.zeros((360, 640, 3), dtype=np.uint8)
 
 
@@ -150,6 +152,47 @@ def test_letterbox_blob_is_the_image_over_grey() -> None:
     np.testing.assert_allclose(blob[0, :, 12:372].transpose(1, 2, 0), image / 255.0, rtol=1e-6)
 
 
+def test_letterbox_leaves_out_the_rows_above_the_roi() -> None:
+    # the shipped detector's view: rows 150-359 of 640 x 360, 1.5 times, into 960 x 320
+    box = Letterbox.fit((360, 640), (320, 960), crop_top=150)
+    assert (box.resized_hw, box.top, box.left, box.crop_top) == ((315, 960), 2, 0, 150)
+    corners = np.array([[100.0, 150.0, 140.0, 210.0], [0.0, 300.0, 640.0, 360.0]])
+    np.testing.assert_allclose(box.to_input(corners), [[150, 2, 210, 92], [0, 227, 960, 317]])
+    np.testing.assert_allclose(box.to_image(box.to_input(corners)), corners, atol=1e-4)
+    # a box reaching into the grey rows above, or past the input, ends at the crop's edge
+    np.testing.assert_allclose(box.to_image(np.array([[150.0, -30.0, 210.0, 92.0]])),
+                               [[100, 150, 140, 210]], atol=1e-4)  # fmt: skip
+    rng = np.random.default_rng(1)
+    image = rng.integers(0, 256, size=(360, 640, 3), dtype=np.uint8)
+    image[:150] = 255  # the sky: never in the blob
+    blob = letterbox_blob(image, box, 114)
+    assert blob.shape == (1, 3, 320, 960)
+    np.testing.assert_allclose(blob[0, :, :2], 114 / 255, rtol=1e-6)
+    np.testing.assert_allclose(blob[0, :, 317:], 114 / 255, rtol=1e-6)
+    resized = cv2.resize(image[150:], (960, 315), interpolation=cv2.INTER_LINEAR)
+    np.testing.assert_allclose(blob[0, :, 2:317].transpose(1, 2, 0), resized / 255.0, rtol=1e-6)
+    for bad in (-1, 360):
+        with pytest.raises(ValueError, match="crop_top must be in"):
+            Letterbox.fit((360, 640), (320, 960), crop_top=bad)
+
+
+def test_the_roi_crop_maps_boxes_back_below_it(tmp_path: Path) -> None:
+    # a 60 x 30 box centred at (480, 162) of the 960 x 320 input: image x 300-340, and rows
+    # (162 -+ 15 - 2) / 1.5 + 150
+    raw = yolo_rows([(480, 162, 60, 30)], [2], [0.9], pad_to=20)
+    path = constant_model(tmp_path / "m.onnx", raw, input_hw=(320, 960))
+    config = dataclasses.replace(CONFIG, roi_top_fraction=0.4167)
+    det = ConeDetector(config, model_path=path)
+    np.testing.assert_allclose(boxes_xyxy(det.detect(IMAGE)), [[300, 246.6667, 340, 266.6667]],
+                               rtol=1e-5)  # fmt: skip
+    mirrored = np.ascontiguousarray(np.zeros((360, 640, 3), np.uint8)[:, ::-1])[:, ::-1]
+    assert not mirrored.flags.c_contiguous  # a view is cropped and resized alike
+    np.testing.assert_allclose(boxes_xyxy(det.detect(mirrored)), boxes_xyxy(det.detect(IMAGE)))
+    # the same fraction of a 1280 x 720 image: rows 300-719, at 0.75 times into 960 x 315
+    big = ConeDetector(config, model_path=path).detect(np.zeros((720, 1280, 3), np.uint8))
+    np.testing.assert_allclose(boxes_xyxy(big), [[600, 493.3333, 680, 533.3333]], rtol=1e-5)
+
+
 def test_boxes_map_back_to_the_image(tmp_path: Path) -> None:
     # a box 100 x 50 centred in the 384 x 640 input; the 640 x 360 image lies 12 px down
     raw = yolo_rows([(320, 192, 100, 50), (630, 380, 40, 40)], [1, 3], [0.9, 0.8], pad_to=20)
@@ -268,6 +311,8 @@ def test_packaged_config_equals_the_defaults() -> None:
         ("inference: {iou_threshold: 1.5}\n", "iou_threshold: out of range"),
         ("inference: {class_names: orange}\n", "class_names: expected a list"),
         ("inference: {max_detections: 2.5}\n", "expected an integer"),
+        ("inference: {roi_top_fraction: 0.95}\n", "roi_top_fraction: out of range"),
+        ("inference: {roi_top_fraction: .nan}\n", "roi_top_fraction: must be finite"),
         ("evaluation: {latency_repeat: 0}\n", "at least 1"),
         ("detector: {}\n", "unknown section"),
     ],
@@ -282,6 +327,7 @@ def test_bad_config_names_the_key(tmp_path: Path, text: str, message: str) -> No
 # -- the shipped model ----------------------------------------------------------------------
 
 SHIPPED = DetectorConfig().model_path
+SHIPPED_CONFIG = dataclasses.replace(DetectorConfig(), intra_op_threads=1)  # with its ROI
 NEAR_M, MIN_HEIGHT_PX = 12.0, 10  # a small cone is 10 px tall at 7 m (fy 224 px)
 
 
@@ -335,14 +381,15 @@ def test_the_shipped_model_finds_the_near_boundary_cones(
     track: str, lighting: str, ahead_m: float
 ) -> None:
     """fssim tracks and overcast light are never in the training set (dataset.py). Only the
-    blue and yellow boundary cones: the orange classes are the shipped model's weakest (AP50
-    unseen 0.44 orange, 0.53 large orange, against 0.90 yellow and 0.94 blue; RECIPE.md)."""
+    blue and yellow boundary cones: the large orange and grey classes are the shipped model's
+    weakest (AP50 unseen 0.84 large orange, 0.85 unknown, 0.93 orange, against 0.985 yellow and
+    0.99 blue; RECIPE.md)."""
     from fsai.perception.detection_metrics import box_iou
 
     image, near = rendered_truth(track, lighting, ahead_m)
     near = [(box, cls) for box, cls in near if cls in (1, 2)]  # yellow, blue
     assert len(near) >= 4
-    dets = ConeDetector(CONFIG).detect(image)
+    dets = ConeDetector(SHIPPED_CONFIG).detect(image)
     iou = box_iou(np.array([b for b, _ in near]), boxes_xyxy(dets))
     found = 0
     for i, (_, cls) in enumerate(near):

@@ -18,6 +18,7 @@ import onnxruntime as ort
 import pytest
 
 from fsai.perception.dataset import build_dataset, load_dataset_config
+from fsai.perception.detector import load_detector_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "python" / "fsai" / "perception" / "models"
@@ -83,9 +84,9 @@ def test_shipped_model_loads_in_onnx_runtime() -> None:
     assert SHIPPED.stat().st_size <= 15 * 2**20
     session = _session(SHIPPED)
     (inp,) = session.get_inputs()
-    assert inp.name == "images" and inp.shape == [1, 3, 384, 640]
-    (output,) = session.run(None, {"images": np.full((1, 3, 384, 640), 0.5, np.float32)})
-    assert output.shape == (1, 9, 48 * 80 + 24 * 40 + 12 * 20)
+    assert inp.name == "images" and inp.shape == [1, 3, 320, 960]
+    (output,) = session.run(None, {"images": np.full((1, 3, 320, 960), 0.5, np.float32)})
+    assert output.shape == (1, 9, 40 * 120 + 20 * 60 + 10 * 30)
     assert np.all(np.isfinite(output))
     meta = session.get_modelmeta().custom_metadata_map
     names = meta.get("names", "")
@@ -136,8 +137,13 @@ def test_checkpoint_recovered_from_the_shipped_onnx_reproduces_it(tmp_path: Path
 
     model = YOLO(str(out)).model.float().eval()
     assert model.names == {0: "orange", 1: "yellow", 2: "blue", 3: "large_orange", 4: "unknown"}
-    blob = calibration_blobs(images, 1, (384, 640))
-    (ref,) = _session(SHIPPED).run(None, {"images": blob})
+    session = _session(SHIPPED)
+    view = (
+        tuple(session.get_inputs()[0].shape[2:]),
+        load_detector_settings().inference.roi_top_fraction,
+    )
+    blob = calibration_blobs(images, 1, *view)  # the detector's view of a rendered image
+    (ref,) = session.run(None, {"images": blob})
     with torch.no_grad():
         got = model(torch.from_numpy(blob))[0].numpy()
     assert np.abs(got[:, 4:] - ref[:, 4:]).max() < 0.01  # class scores
@@ -151,7 +157,7 @@ def test_checkpoint_recovered_from_the_shipped_onnx_reproduces_it(tmp_path: Path
     mean_before = bn.running_mean.clone()
     bn.momentum = 1.0  # running stats := this batch's
     with torch.no_grad():
-        model(torch.from_numpy(calibration_blobs(images, 8, (384, 640))))
+        model(torch.from_numpy(calibration_blobs(images, 8, view[0])))  # whole, as recovered
     scale = bn.running_var.sqrt().clamp(min=1e-3)
     assert float(((bn.running_mean - mean_before).abs() / scale).median()) < 0.2
 

@@ -283,6 +283,7 @@ def _run(
     result: dict[str, object] = {
         "model": str(detector.model_path),
         "input": f"{detector.input_hw[1]}x{detector.input_hw[0]}",
+        "roi_top_fraction": detector.config.roi_top_fraction,
         "data": source,
         "confidence_threshold": detector.config.confidence_threshold,
         "iou_threshold": detector.config.iou_threshold,

@@ -4,18 +4,26 @@
 inference:
   model: models/cones_yolov8.onnx  # relative paths are taken from python/fsai/perception
   # the network's input (px) when the model's input axes are dynamic; a static model's own shape
-  # (or its ultralytics 'imgsz' metadata) wins
-  input_height_px: 384
-  input_width_px: 640
+  # (or its ultralytics 'imgsz' metadata) wins. 960 x 320 holds the crop below at 1.5 times
+  input_height_px: 320
+  input_width_px: 960
   pad_grey: 114  # letterbox padding, as ultralytics trains with (0..255)
+  # The image's rows above this fraction of its height are not searched (0: the whole image).
+  # No cone reaches above the horizon: the camera (sensors.yaml) is 1.2 m up and level, higher
+  # than any cone, so on flat ground a cone's top lies below row 179 of 360 (no labelled box of
+  # the training renders starts higher). 0.4167 keeps rows 150-359: 29 rows (7 deg) of margin
+  # for pitch and slopes. The shipped model's 960 x 320 input holds those 210 rows at 1.5 times
+  # their size, at 1.2 times the cost of the whole image at 640 x 384 (measured, same run).
+  roi_top_fraction: 0.4167
   confidence_threshold: 0.25  # a box's best class score must exceed this (0..1)
   iou_threshold: 0.6  # class-aware NMS: a box overlapping a better one of its class this much goes
   max_candidates: 30000  # boxes past the threshold kept for NMS, best first (ultralytics' max_nms)
   max_detections: 300  # boxes returned at most, best first
-  # ONNX Runtime on the CPU (0 = every core). Whole detect() on 640 x 360, this 2-core Xeon:
-  # the shipped pico model 21-23 ms on 2 spinning threads, 26-34 ms on 1, 27-32 ms on 2 that do
-  # not spin (yolov8n: 24, 40, 41 ms). Spinning threads lose badly to other busy processes
-  # (68 ms against 28 ms on 1 thread at a load of 3): set 1 where the CPU is shared.
+  # ONNX Runtime on the CPU (0 = every core). Whole detect() on 640 x 360, this 2-core machine:
+  # the shipped model (960 x 320) 21.5 ms median on 2 spinning threads, 30.7 ms on 1 (the same
+  # network on the whole image at 640 x 384: 19.8 and 23.8 ms). Spinning threads lose badly to
+  # other busy processes (68 ms against 28 ms on 1 thread at a load of 3, 640 x 384): set 1
+  # where the CPU is shared.
   intra_op_threads: 2
   allow_spinning: true
   execution_providers: [CPUExecutionProvider]  # e.g. [CUDAExecutionProvider, CPUExecutionProvider]

@@ -5,7 +5,8 @@ Any detection model ultralytics exports to ONNX for the five cone classes (0 ora
 or dynamic; its output is (1, 4 + nc, N) (or transposed, (1, N, 4 + nc)): per candidate box the
 centre x, y, width and height in input pixels, then one score per class (no objectness).
 
-An image goes through ultralytics' letterbox (scaled to fit, centred, padded with grey), the
+An image loses its top rows, where no cone can be (the sky above the horizon: `roi_top_fraction`).
+The rest goes through ultralytics' letterbox (scaled to fit, centred, padded with grey), the
 network, a confidence threshold on each box's best class, class-aware NMS, and back to the
 image's own pixels. The result is a structured array of DETECTION_DTYPE, best first.
 """
@@ -13,6 +14,7 @@ image's own pixels. The result is a structured array of DETECTION_DTYPE, best fi
 from __future__ import annotations
 
 import ast
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,9 +45,11 @@ class DetectorConfig:
     """How the detector runs (config/detector.yaml, section inference)."""
 
     model: str = "models/cones_yolov8.onnx"  # relative to python/fsai/perception
-    input_height_px: int = 384  # used only when the model's input axes are dynamic
-    input_width_px: int = 640
+    input_height_px: int = 320  # used only when the model's input axes are dynamic
+    input_width_px: int = 960
     pad_grey: int = 114
+    # the image's rows above this fraction of its height are not searched (0: the whole image)
+    roi_top_fraction: float = 0.4167
     confidence_threshold: float = 0.25
     iou_threshold: float = 0.6
     max_candidates: int = 30000
@@ -128,6 +132,7 @@ def check_config(config: DetectorConfig) -> None:
         ("input_height_px", config.input_height_px >= 32),
         ("input_width_px", config.input_width_px >= 32),
         ("pad_grey", 0 <= config.pad_grey <= 255),
+        ("roi_top_fraction", 0.0 <= config.roi_top_fraction <= 0.9),
         ("confidence_threshold", 0.0 <= config.confidence_threshold < 1.0),
         ("iou_threshold", 0.0 < config.iou_threshold <= 1.0),
         ("max_candidates", config.max_candidates >= 1),
@@ -163,37 +168,52 @@ def check_image(image: object) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Letterbox:
-    """Where an image lies in the network's input: scaled by (gain_x, gain_y), then shifted."""
+    """Where an image lies in the network's input.
+
+    The image's first `crop_top` rows are left out (the sky: see DetectorConfig.roi_top_fraction);
+    the rest is scaled to `resized_hw`, then shifted by (`left`, `top`) in the input.
+    """
 
     image_hw: tuple[int, int]
     input_hw: tuple[int, int]
     resized_hw: tuple[int, int]
     top: int
     left: int
+    crop_top: int = 0
 
     @classmethod
-    def fit(cls, image_hw: tuple[int, int], input_hw: tuple[int, int]) -> Letterbox:
-        """Ultralytics' letterbox: scale to fit (up or down), centre, pad the rest."""
+    def fit(
+        cls, image_hw: tuple[int, int], input_hw: tuple[int, int], crop_top: int = 0
+    ) -> Letterbox:
+        """Ultralytics' letterbox of the image below row `crop_top`: scale to fit (up or down),
+        centre, pad the rest."""
         (h, w), (ih, iw) = image_hw, input_hw
+        if not 0 <= crop_top < h:
+            raise ValueError(f"crop_top must be in [0, {h}) for {h} image rows, got {crop_top}")
+        h -= crop_top
         r = min(ih / h, iw / w)
         rh, rw = max(round(h * r), 1), max(round(w * r), 1)
         top, left = round((ih - rh) / 2 - 0.1), round((iw - rw) / 2 - 0.1)
-        return cls(image_hw, input_hw, (rh, rw), top, left)
+        return cls(image_hw, input_hw, (rh, rw), top, left, crop_top)
 
     def to_image(self, boxes_xyxy: np.ndarray) -> np.ndarray:
-        """Boxes (N, 4) in input pixels -> the image's pixels, clipped to the image."""
+        """Boxes (N, 4) in input pixels -> the image's pixels, clipped to the part it searched."""
         (h, w), (rh, rw) = self.image_hw, self.resized_hw
+        gain_y = (h - self.crop_top) / rh
         out = np.asarray(boxes_xyxy, dtype=np.float32).copy()
         out[:, [0, 2]] = np.clip((out[:, [0, 2]] - self.left) * (w / rw), 0.0, w)
-        out[:, [1, 3]] = np.clip((out[:, [1, 3]] - self.top) * (h / rh), 0.0, h)
+        out[:, [1, 3]] = np.clip(
+            (out[:, [1, 3]] - self.top) * gain_y + self.crop_top, self.crop_top, h
+        )
         return out
 
     def to_input(self, boxes_xyxy: np.ndarray) -> np.ndarray:
         """Boxes (N, 4) in the image's pixels -> input pixels (the inverse of to_image)."""
         (h, w), (rh, rw) = self.image_hw, self.resized_hw
+        gain_y = rh / (h - self.crop_top)
         out = np.asarray(boxes_xyxy, dtype=np.float32).copy()
         out[:, [0, 2]] = out[:, [0, 2]] * (rw / w) + self.left
-        out[:, [1, 3]] = out[:, [1, 3]] * (rh / h) + self.top
+        out[:, [1, 3]] = (out[:, [1, 3]] - self.crop_top) * gain_y + self.top
         return out
 
 
@@ -205,7 +225,8 @@ def letterbox_blob(
     if out is None:
         out = np.empty((1, 3, ih, iw), dtype=np.float32)
     rh, rw = box.resized_hw
-    if (rh, rw) != box.image_hw:
+    image = image[box.crop_top :]
+    if (rh, rw) != image.shape[:2]:
         image = cv2.resize(np.ascontiguousarray(image), (rw, rh), interpolation=cv2.INTER_LINEAR)
     out.fill(pad_grey / 255.0)
     inner = out[0, :, box.top : box.top + rh, box.left : box.left + rw]
@@ -372,7 +393,9 @@ class ConeDetector:
         """The letterbox of an image size into this model's input (cached per size)."""
         box = self._boxes.get(image_hw)
         if box is None:
-            box = self._boxes[image_hw] = Letterbox.fit(image_hw, self.input_hw)
+            # floor: 0.4167 of 360 rows is 150.01, so rows 150 on are searched
+            crop_top = math.floor(image_hw[0] * self.config.roi_top_fraction)
+            box = self._boxes[image_hw] = Letterbox.fit(image_hw, self.input_hw, crop_top)
         return box
 
     def detect(self, image: np.ndarray, confidence_threshold: float | None = None) -> np.ndarray:

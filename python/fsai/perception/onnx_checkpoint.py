@@ -9,11 +9,12 @@ gone: a checkpoint is never in git, the ONNX file is.
 ultralytics' export folds each convolution's batch norm into the convolution, so the ONNX file
 holds ``y = W x + b`` per layer and no batch-norm statistics. This module puts ``W`` back in the
 convolution and gives the batch norm the statistics of ``W x`` over real images (``--images``,
-letterboxed as the detector does): running mean ``m`` and variance ``v``, scale
-``sqrt(v + eps)``, shift ``m + b``. The layer then computes ``W x + b`` again in eval mode, and
-in train mode its batch statistics start near the running ones, so training does not begin
-from a jolt. The output is checked against ONNX Runtime on those images (in float32; the file
-is saved in float16, as ultralytics saves its checkpoints, which moves boxes by about a pixel).
+whole, as training sees them, letterboxed into the ONNX input): running mean ``m`` and
+variance ``v``, scale ``sqrt(v + eps)``, shift ``m + b``. The layer then computes ``W x + b``
+again in eval mode, and in train mode its batch statistics start near the running ones, so
+training does not begin from a jolt. The output is checked against ONNX Runtime on those
+images (in float32; the file is saved in float16, as ultralytics saves its checkpoints, which
+moves boxes by about a pixel).
 
 ultralytics and torch are the ``training`` extra (AGPL-3.0): imported only inside functions.
 """
@@ -56,8 +57,16 @@ def onnx_weights(path: Path) -> dict[str, np.ndarray]:
     return {t.name: numpy_helper.to_array(t).astype(np.float32) for t in model.graph.initializer}
 
 
-def calibration_blobs(folder: Path, count: int, input_hw: tuple[int, int]) -> np.ndarray:
-    """Up to ``count`` PNG images of ``folder`` (sorted), letterboxed: (N, 3, H, W) float32."""
+def calibration_blobs(
+    folder: Path, count: int, input_hw: tuple[int, int], roi_top_fraction: float = 0.0
+) -> np.ndarray:
+    """Up to ``count`` PNG images of ``folder`` (sorted), letterboxed: (N, 3, H, W) float32.
+
+    With ``roi_top_fraction`` each image's rows above that fraction of its height are left out,
+    as the detector does.
+    """
+    import math
+
     import cv2
 
     from fsai.perception.detector import Letterbox, letterbox_blob
@@ -71,7 +80,8 @@ def calibration_blobs(folder: Path, count: int, input_hw: tuple[int, int]) -> np
         if bgr is None:
             raise ValueError(f"{p}: not a readable image")
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        box = Letterbox.fit(rgb.shape[:2], input_hw)
+        crop_top = math.floor(rgb.shape[0] * roi_top_fraction)
+        box = Letterbox.fit(rgb.shape[:2], input_hw, crop_top)
         blobs.append(letterbox_blob(rgb, box, pad_grey=114)[0])
     return np.stack(blobs)
 
@@ -188,6 +198,7 @@ def recover(
     from ultralytics import YOLO
 
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    # whole images, as training sees them (not the detector's crop of the sky)
     blobs = calibration_blobs(images, calibration_images, _input_hw(session, onnx_path))
     yolo = YOLO(str(model_yaml), task="detect")
     model = yolo.model.float().eval()

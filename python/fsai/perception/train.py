@@ -54,8 +54,10 @@ class TrainConfig:
     scale: float = 0.3  # random zoom +-: ultralytics' 0.5 shrinks far cones below a few px
     mosaic: float = 1.0
     fliplr: float = 0.5  # a mirrored cone is still its class
-    export_height_px: int = 384  # the ONNX input: 640 x 360 letterboxed to a stride-32 shape
-    export_width_px: int = 640
+    # the ONNX input: the shipped detector's view of a 640 x 360 image, rows 150-359 (below
+    # detector.yaml's roi_top_fraction) scaled 1.5 times and padded to a stride-32 shape
+    export_height_px: int = 320
+    export_width_px: int = 960
     opset: int = 17
     resume: bool = False
     val_unseen: bool = True  # also validate on data.yaml's 'unseen' split when present
