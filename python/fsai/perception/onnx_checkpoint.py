@@ -65,11 +65,9 @@ def calibration_blobs(
     With ``roi_top_fraction`` each image's rows above that fraction of its height are left out,
     as the detector does.
     """
-    import math
-
     import cv2
 
-    from fsai.perception.detector import Letterbox, letterbox_blob
+    from fsai.perception.detector import Letterbox, letterbox_blob, roi_crop_top
 
     paths = sorted(folder.glob("*.png"))[:count]
     if not paths:
@@ -80,7 +78,7 @@ def calibration_blobs(
         if bgr is None:
             raise ValueError(f"{p}: not a readable image")
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        crop_top = math.floor(rgb.shape[0] * roi_top_fraction)
+        crop_top = roi_crop_top(rgb.shape[0], roi_top_fraction)
         box = Letterbox.fit(rgb.shape[:2], input_hw, crop_top)
         blobs.append(letterbox_blob(rgb, box, pad_grey=114)[0])
     return np.stack(blobs)
