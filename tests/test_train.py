@@ -18,7 +18,6 @@ import onnxruntime as ort
 import pytest
 
 from fsai.perception.dataset import build_dataset, load_dataset_config
-from fsai.perception.detector import load_detector_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "python" / "fsai" / "perception" / "models"
@@ -138,11 +137,8 @@ def test_checkpoint_recovered_from_the_shipped_onnx_reproduces_it(tmp_path: Path
     model = YOLO(str(out)).model.float().eval()
     assert model.names == {0: "orange", 1: "yellow", 2: "blue", 3: "large_orange", 4: "unknown"}
     session = _session(SHIPPED)
-    view = (
-        tuple(session.get_inputs()[0].shape[2:]),
-        load_detector_settings().inference.roi_top_fraction,
-    )
-    blob = calibration_blobs(images, 1, *view)  # the detector's view of a rendered image
+    input_hw = tuple(session.get_inputs()[0].shape[2:])
+    blob = calibration_blobs(images, 1, input_hw)
     (ref,) = session.run(None, {"images": blob})
     with torch.no_grad():
         got = model(torch.from_numpy(blob))[0].numpy()
@@ -157,7 +153,7 @@ def test_checkpoint_recovered_from_the_shipped_onnx_reproduces_it(tmp_path: Path
     mean_before = bn.running_mean.clone()
     bn.momentum = 1.0  # running stats := this batch's
     with torch.no_grad():
-        model(torch.from_numpy(calibration_blobs(images, 8, view[0])))  # whole, as recovered
+        model(torch.from_numpy(calibration_blobs(images, 8, input_hw)))
     scale = bn.running_var.sqrt().clamp(min=1e-3)
     assert float(((bn.running_mean - mean_before).abs() / scale).median()) < 0.2
 

@@ -166,11 +166,6 @@ def check_image(image: object) -> np.ndarray:
     return image
 
 
-def roi_crop_top(image_height: int, roi_top_fraction: float) -> int:
-    """The first image row searched: 0.4167 of 360 rows is 150.01, so rows 150 on."""
-    return math.floor(image_height * roi_top_fraction)
-
-
 @dataclass(frozen=True)
 class Letterbox:
     """Where an image lies in the network's input.
@@ -398,7 +393,8 @@ class ConeDetector:
         """The letterbox of an image size into this model's input (cached per size)."""
         box = self._boxes.get(image_hw)
         if box is None:
-            crop_top = roi_crop_top(image_hw[0], self.config.roi_top_fraction)
+            # the first row searched: 0.4167 of 360 rows is 150.01, so rows 150 on
+            crop_top = math.floor(image_hw[0] * self.config.roi_top_fraction)
             box = self._boxes[image_hw] = Letterbox.fit(image_hw, self.input_hw, crop_top)
         return box
 

@@ -57,17 +57,12 @@ def onnx_weights(path: Path) -> dict[str, np.ndarray]:
     return {t.name: numpy_helper.to_array(t).astype(np.float32) for t in model.graph.initializer}
 
 
-def calibration_blobs(
-    folder: Path, count: int, input_hw: tuple[int, int], roi_top_fraction: float = 0.0
-) -> np.ndarray:
-    """Up to ``count`` PNG images of ``folder`` (sorted), letterboxed: (N, 3, H, W) float32.
-
-    With ``roi_top_fraction`` each image's rows above that fraction of its height are left out,
-    as the detector does.
-    """
+def calibration_blobs(folder: Path, count: int, input_hw: tuple[int, int]) -> np.ndarray:
+    """Up to ``count`` PNG images of ``folder`` (sorted), whole (as training sees them, not the
+    detector's crop of the sky), letterboxed: (N, 3, H, W) float32."""
     import cv2
 
-    from fsai.perception.detector import Letterbox, letterbox_blob, roi_crop_top
+    from fsai.perception.detector import Letterbox, letterbox_blob
 
     paths = sorted(folder.glob("*.png"))[:count]
     if not paths:
@@ -78,8 +73,7 @@ def calibration_blobs(
         if bgr is None:
             raise ValueError(f"{p}: not a readable image")
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        crop_top = roi_crop_top(rgb.shape[0], roi_top_fraction)
-        box = Letterbox.fit(rgb.shape[:2], input_hw, crop_top)
+        box = Letterbox.fit(rgb.shape[:2], input_hw)
         blobs.append(letterbox_blob(rgb, box, pad_grey=114)[0])
     return np.stack(blobs)
 
@@ -196,7 +190,6 @@ def recover(
     from ultralytics import YOLO
 
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    # whole images, as training sees them (not the detector's crop of the sky)
     blobs = calibration_blobs(images, calibration_images, _input_hw(session, onnx_path))
     yolo = YOLO(str(model_yaml), task="detect")
     model = yolo.model.float().eval()
