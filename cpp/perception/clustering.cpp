@@ -6,6 +6,9 @@ namespace fsai::perception {
 
 namespace {
 constexpr std::uint32_t kNone = 0xFFFFFFFFu;
+// The euclidean grid's cell over the tolerance: under 1 / sqrt(2), so that a cell's diagonal is
+// within the tolerance by a margin (2e-5) that no rounding of the cell size reaches.
+constexpr float kCellOfTolerance = 0.7071F;
 }  // namespace
 
 std::uint32_t GridClusterer::find(std::uint32_t i) {
@@ -55,10 +58,13 @@ void GridClusterer::collect(std::size_t n, const std::vector<bool>* keep, Cluste
 
 void GridClusterer::euclidean(const PointVector& points, float tolerance_m, ClusterSet& out) {
   const std::size_t n = points.size();
-  grid_.build(points, tolerance_m);
+  // cells whose points are all within the tolerance of each other
+  grid_.build(points, tolerance_m * kCellOfTolerance);
   parent_.resize(n);
   std::iota(parent_.begin(), parent_.end(), 0u);
-  grid_.for_each_pair_within(tolerance_m, [&](std::uint32_t i, std::uint32_t j) { unite(i, j); });
+  grid_.link_within(
+      tolerance_m, [&](std::uint32_t i, std::uint32_t j) { unite(i, j); },
+      [&](std::uint32_t i, std::uint32_t j) { return find(i) == find(j); });
   collect(n, nullptr, out);
 }
 

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -20,10 +21,15 @@ class GridIndex2D {
   template <typename F>
   void for_each_within(float x, float y, float radius_m, F&& f) const;
 
-  // Calls f(i, j) once for every unordered pair of points closer than `radius_m` (<= the cell
-  // size): each cell against itself and its four forward neighbours.
-  template <typename F>
-  void for_each_pair_within(float radius_m, F&& f) const;
+  // Single linkage: calls unite(i, j) for enough of the pairs closer than `radius_m` that the
+  // connected components are those of all of them; same(i, j) says whether two points are
+  // already joined. With cells no larger than radius / sqrt(2) (build's cell_m) a cell's points
+  // are all within the radius, so each cell is joined as a chain, and two cells are compared
+  // only while apart and only up to their first close pair: the work is linear in the points
+  // however densely they fill a cell (a close obstacle), but for two dense cells near each
+  // other with no pair within the radius. Coarser cells (a wide, sparse set) compare pairs.
+  template <typename Unite, typename Same>
+  void link_within(float radius_m, Unite&& unite, Same&& same) const;
 
   bool empty() const { return order_.empty(); }
 
@@ -65,8 +71,8 @@ void GridIndex2D::for_each_within(float x, float y, float radius_m, F&& f) const
   }
 }
 
-template <typename F>
-void GridIndex2D::for_each_pair_within(float radius_m, F&& f) const {
+template <typename Unite, typename Same>
+void GridIndex2D::link_within(float radius_m, Unite&& unite, Same&& same) const {
   if (empty()) return;
   const float r2 = radius_m * radius_m;
   const PointVector& pts = *points_;
@@ -75,29 +81,48 @@ void GridIndex2D::for_each_pair_within(float radius_m, F&& f) const {
     const float dy = pts[i].y - pts[j].y;
     return dx * dx + dy * dy <= r2;
   };
-  constexpr int kForward[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
-  for (int gy = 0; gy < ny_; ++gy) {
-    for (int gx = 0; gx < nx_; ++gx) {
-      const std::size_t cell = static_cast<std::size_t>(gy) * static_cast<std::size_t>(nx_) +
-                               static_cast<std::size_t>(gx);
-      const std::uint32_t begin = cell_start_[cell];
-      const std::uint32_t end = cell_start_[cell + 1];
-      if (begin == end) continue;
-      for (std::uint32_t a = begin; a < end; ++a) {
-        for (std::uint32_t b = a + 1; b < end; ++b) {
-          if (within(order_[a], order_[b])) f(order_[a], order_[b]);
+  const float cell = 1.0F / inv_cell_;
+  const bool cliques = 2.0F * cell * cell <= r2;  // the cell's diagonal within the radius
+  const int reach = static_cast<int>(std::ceil(radius_m * inv_cell_ - 1e-4F));
+  // the cells that follow (gx, gy) in the grid, up to `reach` away
+  auto link_cells = [&](std::uint32_t a0, std::uint32_t a1, std::uint32_t b0, std::uint32_t b1) {
+    for (std::uint32_t a = a0; a < a1; ++a) {
+      for (std::uint32_t b = b0; b < b1; ++b) {
+        const std::uint32_t i = order_[a];
+        const std::uint32_t j = order_[b];
+        if (cliques && same(i, j)) return;  // the two cells are joined: nothing left to find
+        if (within(i, j) && !same(i, j)) {
+          unite(i, j);
+          if (cliques) return;
         }
       }
-      for (const auto& d : kForward) {
-        const int nx = gx + d[0];
-        const int ny = gy + d[1];
-        if (nx < 0 || nx >= nx_ || ny >= ny_) continue;
-        const std::size_t other = static_cast<std::size_t>(ny) * static_cast<std::size_t>(nx_) +
-                                  static_cast<std::size_t>(nx);
+    }
+  };
+  for (int gy = 0; gy < ny_; ++gy) {
+    for (int gx = 0; gx < nx_; ++gx) {
+      const std::size_t cell_index = static_cast<std::size_t>(gy) * static_cast<std::size_t>(nx_) +
+                                     static_cast<std::size_t>(gx);
+      const std::uint32_t begin = cell_start_[cell_index];
+      const std::uint32_t end = cell_start_[cell_index + 1];
+      if (begin == end) continue;
+      if (cliques) {
+        for (std::uint32_t k = begin + 1; k < end; ++k) unite(order_[k - 1], order_[k]);
+      } else {
         for (std::uint32_t a = begin; a < end; ++a) {
-          for (std::uint32_t b = cell_start_[other]; b < cell_start_[other + 1]; ++b) {
-            if (within(order_[a], order_[b])) f(order_[a], order_[b]);
+          for (std::uint32_t b = a + 1; b < end; ++b) {
+            if (within(order_[a], order_[b])) unite(order_[a], order_[b]);
           }
+        }
+      }
+      for (int dy = 0; dy <= reach; ++dy) {
+        const int ny = gy + dy;
+        if (ny >= ny_) break;
+        for (int dx = -reach; dx <= reach; ++dx) {
+          const int nx = gx + dx;
+          if ((dy == 0 && dx <= 0) || nx < 0 || nx >= nx_) continue;
+          const std::size_t other = static_cast<std::size_t>(ny) * static_cast<std::size_t>(nx_) +
+                                    static_cast<std::size_t>(nx);
+          link_cells(begin, end, cell_start_[other], cell_start_[other + 1]);
         }
       }
     }

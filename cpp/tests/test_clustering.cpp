@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <random>
 #include <set>
 #include <string>
@@ -157,6 +158,94 @@ TEST(ClusteringTest, GridAndPclEuclideanGiveTheSamePartition) {
     EXPECT_GT(grid.size(), 100U);
     EXPECT_EQ(as_partition(grid), as_partition(pcl)) << "seed " << seed;
   }
+}
+
+// Single linkage by brute force: every pair within the tolerance joined.
+Partition brute_force_single_linkage(const PointVector& points, float tolerance_m) {
+  std::vector<std::uint32_t> parent(points.size());
+  for (std::uint32_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  auto find = [&](std::uint32_t i) {
+    while (parent[i] != i) i = parent[i];
+    return i;
+  };
+  for (std::uint32_t i = 0; i < points.size(); ++i) {
+    for (std::uint32_t j = i + 1; j < points.size(); ++j) {
+      if (std::hypot(points[i].x - points[j].x, points[i].y - points[j].y) <= tolerance_m) {
+        parent[std::max(find(i), find(j))] = std::min(find(i), find(j));
+      }
+    }
+  }
+  std::map<std::uint32_t, std::set<std::uint32_t>> groups;
+  for (std::uint32_t i = 0; i < points.size(); ++i) groups[find(i)].insert(i);
+  Partition out;
+  for (auto& [root, members] : groups) out.insert(members);
+  return out;
+}
+
+TEST(ClusteringTest, EuclideanIsBruteForceSingleLinkageOnDenseAndSparseSets) {
+  GridClusterer clusterer;
+  for (const unsigned seed : {11U, 12U}) {
+    PointVector points = random_points(1500, 6.0F, seed);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> blob(0.0F, 0.15F);
+    for (int k = 0; k < 800; ++k)
+      points.push_back({1.0F + blob(rng), 1.0F + blob(rng), 0.2F, 0.0F});
+    for (int k = 0; k < 300; ++k) points.push_back({-3.0F + 3.0F * blob(rng), 0.5F, 0.2F, 0.0F});
+    ClusterSet out;
+    clusterer.euclidean(points, 0.3F, out);
+    EXPECT_EQ(as_partition(out), brute_force_single_linkage(points, 0.3F)) << "seed " << seed;
+  }
+}
+
+TEST(ClusteringTest, EuclideanOnAWideSparseSetIsBruteForceSingleLinkage) {
+  // 400 pairs 0.2 m apart, 50 km across: the grid gets coarser cells than asked for.
+  PointVector points;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-25000.0F, 25000.0F);
+  for (int k = 0; k < 400; ++k) {
+    const float x = u(rng);
+    const float y = u(rng);
+    points.push_back({x, y, 0.2F, 0.0F});
+    points.push_back({x + 0.2F, y, 0.2F, 0.0F});
+  }
+  GridClusterer clusterer;
+  ClusterSet out;
+  clusterer.euclidean(points, 0.3F, out);
+  EXPECT_EQ(as_partition(out), brute_force_single_linkage(points, 0.3F));
+}
+
+TEST(ClusteringTest, AClosePointBlobIsOneClusterWithoutComparingEveryPair) {
+  // 200,000 points in one 0.2 m square (a close obstacle): each pair compared would be 2e10
+  // distance tests; with cells of tolerance / sqrt(2) the cell is joined as a chain and each
+  // pair of cells compared up to its first joined pair: a few tests a point.
+  PointVector points;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u(0.0F, 0.2F);
+  for (int k = 0; k < 200000; ++k) points.push_back({2.0F + u(rng), u(rng), 0.2F, 0.0F});
+  GridIndex2D grid;
+  grid.build(points, 0.3F * 0.7071F);
+  std::vector<std::uint32_t> parent(points.size());
+  for (std::uint32_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  auto find = [&](std::uint32_t i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  std::size_t tests = 0;
+  grid.link_within(
+      0.3F, [&](std::uint32_t i, std::uint32_t j) { parent[find(i)] = find(j); },
+      [&](std::uint32_t i, std::uint32_t j) {
+        ++tests;
+        return find(i) == find(j);
+      });
+  EXPECT_LE(tests, 4 * points.size());
+  std::set<std::uint32_t> roots;
+  for (std::uint32_t i = 0; i < parent.size(); ++i) roots.insert(find(i));
+  EXPECT_EQ(roots.size(), 1U);
+  GridClusterer clusterer;
+  ClusterSet out;
+  clusterer.euclidean(points, 0.3F, out);
+  ASSERT_EQ(out.size(), 1U);
+  EXPECT_EQ(out.cluster_size(0), points.size());
 }
 
 TEST(ClusteringTest, DbscanWithMinSamplesOneIsEuclidean) {
