@@ -26,6 +26,7 @@ add_subdirectory(perception)
 add_subdirectory(ekf)
 add_subdirectory(control)
 add_subdirectory(fusion)
+add_subdirectory(drivers)
 
 if(FSAI_BUILD_TOOLS)
   add_subdirectory(tools)

@@ -13,5 +13,6 @@ void define_stereo(pybind11::module_& m);  // into the perception submodule
 void define_ekf(pybind11::module_& m);
 void define_control(pybind11::module_& m);
 void define_fusion(pybind11::module_& m);
+void define_drivers(pybind11::module_& m);
 
 }  // namespace fsai::bindings

@@ -14,4 +14,6 @@ PYBIND11_MODULE(_core, m) {
   fsai::bindings::define_control(control);
   auto fusion = m.def_submodule("fusion", "LiDAR-camera fusion: projection, association, fusion");
   fsai::bindings::define_fusion(fusion);
+  auto drivers = m.def_submodule("drivers", "The car's sensor drivers: the Helios 16P LiDAR");
+  fsai::bindings::define_drivers(drivers);
 }

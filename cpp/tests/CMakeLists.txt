@@ -31,3 +31,8 @@ add_executable(test_fusion test_fusion.cpp)
 fsai_set_options(test_fusion)
 target_link_libraries(test_fusion PRIVATE fsai_fusion GTest::gtest GTest::gtest_main)
 gtest_discover_tests(test_fusion)
+
+add_executable(test_helios test_helios.cpp)
+fsai_set_options(test_helios)
+target_link_libraries(test_helios PRIVATE fsai_drivers GTest::gtest GTest::gtest_main)
+gtest_discover_tests(test_helios)
