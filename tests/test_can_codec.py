@@ -1,6 +1,10 @@
-"""The ADS-DV DBC and codec: round trips, signal limits, hand-computed frames, bad frames."""
+"""The ADS-DV DBC and codec: round trips, signal limits, hand-computed frames, bad frames,
+values fitted to their signals, and the bounded memory of bad identifiers."""
 
 from __future__ import annotations
+
+import logging
+import math
 
 import can
 import pytest
@@ -8,7 +12,14 @@ from cantools.database.errors import EncodeError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fsai.can.codec import AI2VCU_NAMES, Codec, ForbiddenIdError, check_tx, is_forbidden_tx
+from fsai.can.codec import (
+    AI2VCU_NAMES,
+    Codec,
+    ForbiddenIdError,
+    check_tx,
+    is_forbidden_tx,
+    signal_range,
+)
 
 CODECS = {v: Codec(v) for v in ("2021", "2026")}
 
@@ -149,3 +160,71 @@ def test_forbidden_ids() -> None:
     for name in AI2VCU_NAMES:
         assert not is_forbidden_tx(CODECS["2021"].message(name).frame_id)
     assert not is_forbidden_tx(0x085) and not is_forbidden_tx(0x706)
+
+
+def test_warning_memory_stays_bounded_under_a_flood_of_distinct_ids(caplog) -> None:
+    # the review: 1 M distinct extended identifiers grew the per-identifier memory by 124 MB
+    codec = Codec()
+    with caplog.at_level(logging.WARNING, logger="fsai.can.codec"):
+        for i in range(100_000):
+            frame = can.Message(arbitration_id=0x100000 + i, data=b"\x00", is_extended_id=True)
+            assert codec.decode_checked(frame) is None
+    assert len(codec._warned) == codec.warn_limit == 64
+    assert codec.stats.rejected == {"unknown_id": 100_000}
+    assert len(caplog.records) == codec.warn_limit + 1  # one each, then "counted only"
+    assert "counted only" in caplog.records[-1].getMessage()
+    assert len(Codec(warn_limit=0)._warned) == 0
+
+
+def test_fit_clamps_to_the_dbc_and_puts_values_on_the_grid() -> None:
+    c21, c26 = CODECS["2021"], CODECS["2026"]
+    steer = ("AI2VCU_Steer", "STEER_REQUEST")
+
+    def fit(codec, name_signal, value, toward_zero=False):
+        name, signal = name_signal
+        return codec.fit(name, {signal: value}, (signal,) if toward_zero else ())[signal]
+
+    assert fit(c21, steer, 28.0) == 21.0 and fit(c26, steer, 28.0) == 28.0
+    assert fit(c21, steer, -1e300) == -21.0 and fit(c26, steer, 45.0) == 30.0
+    assert fit(c21, steer, 20.96) == pytest.approx(21.0)
+    assert fit(c21, steer, 20.96, toward_zero=True) == pytest.approx(20.9)
+    assert fit(c21, steer, -20.96, toward_zero=True) == pytest.approx(-20.9)
+    for bad in (math.nan, math.inf, -math.inf, 10**400):
+        assert fit(c21, steer, bad) == 0.0
+    brake = ("AI2VCU_Brake", "HYD_PRESS_F_REQ_pct")
+    assert fit(c21, brake, 0.3) == 0.5 and fit(c21, brake, 250.0) == 100.0
+    assert fit(c21, brake, -5.0) == 0.0
+    assert fit(c21, ("AI2VCU_Status", "LAP_COUNTER"), 10**30) == 15
+    assert signal_range(c21.signal(*steer)) == (-21.0, 21.0)
+    # the DBC's range within what the bits hold: ANGLE_MAX's 16 bits of 0.1 deg
+    assert signal_range(c21.signal("VCU2AI_Steer", "ANGLE_MAX")) == (0.0, 6553.5)
+
+
+_ANY = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**400), 10**400),
+    st.sampled_from([0.0, -0.0, 1e-300, 0.05, 0.25, 21.05, 6553.55]),
+)
+
+
+@pytest.mark.parametrize("variant", ["2021", "2026"])
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_fit_makes_any_value_encodable(variant: str, data: st.DataObject) -> None:
+    codec = CODECS[variant]
+    name = data.draw(st.sampled_from(codec.names))
+    signals = codec.message(name).signals
+    values = {s.name: data.draw(_ANY, label=s.name) for s in signals}
+    toward = data.draw(st.sets(st.sampled_from([s.name for s in signals])))
+    fitted = codec.fit(name, values, toward)
+    decoded = codec.decode_checked(codec.encode(name, fitted))  # strict: raises when out of range
+    assert decoded is not None
+    for s in signals:
+        lo, hi = signal_range(s)
+        v = fitted[s.name]
+        assert math.isfinite(v) and lo <= v <= hi
+        tolerance = 1e-6 * max(1.0, abs(v)) if s.is_float else s.scale / 2
+        assert decoded.signals[s.name] == pytest.approx(v, abs=tolerance)
+        asked = values[s.name]
+        if s.name in toward and lo <= 0.0 <= hi and isinstance(asked, float) and abs(asked) < 1e300:
+            assert abs(v) <= abs(asked) + 1e-9

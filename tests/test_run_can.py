@@ -99,7 +99,6 @@ def test_no_sim_needs_can():
 def test_no_sim_without_the_interface_refuses_with_status_2(capsys):
     assert main(["--can", "nosuchcan0", "--no-sim"]) == 2
     err = capsys.readouterr().err
-    assert "no LiDAR driver yet" in err
     assert "cannot open CAN bus 'nosuchcan0'" in err and "Refusing to start" in err
 
 
@@ -130,4 +129,4 @@ def test_no_sim_with_a_vcu_passes_the_gate_then_stops_for_want_of_lidar(capsys):
         runner.stop()
         bus.shutdown()
     err = capsys.readouterr().err
-    assert "VCU heard" in err and "no LiDAR driver yet: not driving" in err
+    assert "VCU heard" in err and "no --lidar given: not driving" in err

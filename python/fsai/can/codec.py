@@ -9,13 +9,22 @@ protocol code compares numbers. One-bit flags are decoded as unsigned whatever t
 A frame that cannot be trusted (an unknown identifier, a wrong length, a value outside its
 signal's range, a remote or error frame) is never raised to the caller of
 :meth:`Codec.decode_checked`: it is counted by reason in :class:`FrameStats` and logged (the first
-of each reason and identifier at WARNING, later ones at DEBUG), and ``None`` comes back.
+of each reason and identifier at WARNING, later ones at DEBUG), and ``None`` comes back. The
+memory of which (reason, identifier) pairs have been warned about is bounded: after
+``warn_limit`` distinct pairs (a flood of distinct identifiers) one more WARNING says so and the
+rest are counted only.
+
+:meth:`Codec.fit` makes values encodable: each clamped to what its signal can carry (the DBC's
+minimum and maximum, within what its bits hold) and put on the signal's grid (its scale), a
+non-finite number replaced by the signal's neutral value; :func:`signal_range` is that range.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections import Counter
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -23,7 +32,7 @@ from pathlib import Path
 import can
 import cantools
 from cantools.database import Database
-from cantools.database.can import Message
+from cantools.database.can import Message, Signal
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +44,8 @@ FORBIDDEN_TX_RANGES: tuple[tuple[int, int], ...] = (
     (0x301, 0x301), (0x410, 0x41F), (0x450, 0x470), (0x4E2, 0x4E2), (0x4FD, 0x4FF),
     (0x550, 0x550), (0x581, 0x584), (0x600, 0x640), (0x650, 0x660), (0x700, 0x705),
 )  # fmt: skip
+
+WARN_LIMIT = 64  # distinct (reason, identifier) pairs warned about; the rest counted only
 
 AI2VCU_NAMES = (
     "AI2VCU_Status", "AI2VCU_Drive_F", "AI2VCU_Drive_R", "AI2VCU_Steer", "AI2VCU_Brake",
@@ -91,9 +102,14 @@ class Codec:
         "2021" (default) or "2026".
     path
         A DBC file to load instead of the packaged one.
+    warn_limit
+        How many distinct (reason, identifier) pairs of bad frames get a WARNING of their own;
+        later pairs are counted (and logged at DEBUG) only, so memory stays bounded.
     """
 
-    def __init__(self, variant: str = "2021", path: str | Path | None = None) -> None:
+    def __init__(
+        self, variant: str = "2021", path: str | Path | None = None, warn_limit: int = WARN_LIMIT
+    ) -> None:
         self.variant = variant
         self.db: Database = cantools.database.load_file(str(path or dbc_path(variant)))
         for message in self.db.messages:
@@ -104,8 +120,11 @@ class Codec:
             message.refresh()
         self._by_id: dict[int, Message] = {m.frame_id: m for m in self.db.messages}
         self._by_name: dict[str, Message] = {m.name: m for m in self.db.messages}
+        self._fits = {m.name: {s.name: _Fit(s) for s in m.signals} for m in self.db.messages}
         self.stats = FrameStats()
-        self._warned: set[tuple[str, int]] = set()
+        self.warn_limit = warn_limit
+        self._warned: set[tuple[str, int]] = set()  # at most warn_limit entries
+        self._warned_full = False
 
     def message(self, name: str) -> Message:
         """The DBC message of that name (KeyError if none)."""
@@ -131,6 +150,19 @@ class Codec:
             is_extended_id=False,
             timestamp=timestamp,
         )
+
+    def fit(
+        self, name: str, values: Mapping[str, float], toward_zero: Collection[str] = ()
+    ) -> dict[str, float]:
+        """`values` made encodable in message `name`: see :func:`fit_value` (KeyError for a
+        signal the message lacks). Signals in `toward_zero` are rounded toward 0 on their grid
+        (never beyond the value asked for), the others to the nearest step."""
+        fits = self._fits[name]
+        return {key: fits[key].fit(value, key in toward_zero) for key, value in values.items()}
+
+    def signal(self, name: str, signal: str) -> Signal:
+        """The DBC signal `signal` of message `name` (KeyError if none)."""
+        return self._by_name[name].get_signal_by_name(signal)
 
     def decode(self, frame_id: int, data: bytes) -> dict[str, float]:
         """The physical values of a frame; raises KeyError or cantools' DecodeError."""
@@ -182,10 +214,80 @@ class Codec:
         kind = reason.split(" ", 1)[0]
         self.stats.rejected[kind] += 1
         key = (kind, msg.arbitration_id)
-        level = logging.DEBUG if key in self._warned else logging.WARNING
-        self._warned.add(key)
-        log.log(level, "bad CAN frame 0x%03X [%d] %s: %s", msg.arbitration_id, len(msg.data),
-                bytes(msg.data).hex(), reason)  # fmt: skip
+        level = logging.DEBUG
+        if key not in self._warned:
+            if len(self._warned) < self.warn_limit:
+                self._warned.add(key)
+                level = logging.WARNING
+            elif not self._warned_full:
+                self._warned_full = True
+                log.warning(
+                    "bad CAN frames of %d distinct reasons and identifiers: later ones are "
+                    "counted only (FrameStats), not warned about",
+                    self.warn_limit,
+                )
+        if log.isEnabledFor(level):
+            log.log(level, "bad CAN frame 0x%03X [%d] %s: %s", msg.arbitration_id,
+                    len(msg.data), bytes(msg.data).hex(), reason)  # fmt: skip
+
+
+def signal_range(signal: Signal) -> tuple[float, float]:
+    """The physical values `signal` can carry: its DBC minimum and maximum, within its bits."""
+    if signal.is_float:
+        biggest = 3.4028234663852886e38 if signal.length == 32 else 1.7976931348623157e308
+        lo, hi = -biggest, biggest
+    else:
+        if signal.is_signed:
+            raw_lo, raw_hi = -(2 ** (signal.length - 1)), 2 ** (signal.length - 1) - 1
+        else:
+            raw_lo, raw_hi = 0, 2**signal.length - 1
+        ends = (raw_lo * signal.scale + signal.offset, raw_hi * signal.scale + signal.offset)
+        lo, hi = min(ends), max(ends)
+    if signal.minimum is not None:
+        lo = max(lo, float(signal.minimum))
+    if signal.maximum is not None:
+        hi = min(hi, float(signal.maximum))
+    return lo, hi
+
+
+def fit_value(signal: Signal, value: float, toward_zero: bool = False) -> float:
+    """`value` as `signal` can carry it: within :func:`signal_range`, on the signal's grid
+    (nearest step, or toward 0 when `toward_zero`), a non-finite value (NaN, inf, an integer too
+    large for a float) replaced by the signal's neutral value (0, or the range's end nearest 0)."""
+    return _Fit(signal).fit(value, toward_zero)
+
+
+class _Fit:
+    """One signal's :func:`fit_value`, its range and raw grid worked out once."""
+
+    def __init__(self, signal: Signal) -> None:
+        self.lo, self.hi = signal_range(signal)
+        self.neutral = _default(self.lo, self.hi)
+        self.is_float = signal.is_float
+        self.scale, self.offset = float(signal.scale), float(signal.offset)
+        if not self.is_float:
+            raw_a = (self.lo - self.offset) / self.scale
+            raw_b = (self.hi - self.offset) / self.scale
+            self.raw_min = math.ceil(min(raw_a, raw_b) - 1e-9)
+            self.raw_max = math.floor(max(raw_a, raw_b) + 1e-9)
+
+    def fit(self, value: float, toward_zero: bool = False) -> float:
+        try:
+            x = float(value)
+        except (OverflowError, TypeError, ValueError):
+            return self.neutral
+        if not math.isfinite(x):
+            return self.neutral
+        lo, hi = self.lo, self.hi
+        x = lo if x < lo else hi if x > hi else x
+        if self.is_float:
+            return x
+        scale, offset = self.scale, self.offset
+        raw = round((x - offset) / scale)
+        if toward_zero and abs(raw * scale + offset) > abs(x) * (1 + 1e-9) + 1e-12:
+            raw -= 1 if (raw * scale + offset > 0) == (scale > 0) else -1
+        raw = min(max(raw, self.raw_min), self.raw_max)
+        return min(max(raw * scale + offset, lo), hi)
 
 
 def _default(lo: float | None, hi: float | None) -> float:

@@ -25,7 +25,14 @@ class AiSideConfig:
     standstill_hold_s: float = 0.2  # at rest this long before MISSION_STATUS = FINISHED
     finish_brake_pct: float = 60.0  # service brake used to stop the car at the mission's end
     estop_brake_pct: float = 100.0  # brake sent with ESTOP_REQUEST
-    vcu_timeout_s: float = 0.2  # no VCU2AI_Status for this long: the VCU is not heard (limits 0)
+    # No VCU2AI_Status for this long: the VCU is not heard (limits 0); in AS_READY, AS_DRIVING
+    # or AS_FINISHED a fault (brake, ESTOP_REQUEST). 5 of the VCU's 10 ms cycles: the AI's safe
+    # frames are out within the VCU's own 100 ms AI_COMMS_LOST window.
+    vcu_timeout_s: float = 0.05
+    # Consecutive VCU2AI_Status frames that must agree before the AI acts on a new AS state or
+    # GO, and consecutive VCU2AI_Steer frames with an implausible ANGLE_MAX that make a fault.
+    confirm_frames: int = 2
+    frame_warnings_max: int = 64  # distinct bad (reason, identifier) pairs logged at WARNING
     # The torque cap by the fastest wheel (the public C API's): above rpm -> at most Nm.
     torque_cap_rpm: tuple[float, ...] = (300.0, 400.0, 500.0, 600.0, 700.0)
     torque_cap_nm: tuple[float, ...] = (150.0, 120.0, 100.0, 85.0, 50.0)
@@ -103,6 +110,20 @@ def check_can_config(config: CanConfig) -> None:
     for name, section in (("ai", config.ai), ("vcu", config.vcu)):
         if len(section.torque_cap_rpm) != len(section.torque_cap_nm):
             raise ConfigError(f"{name}.torque_cap_rpm: differs in length from torque_cap_nm")
+    ai, window = config.ai, config.vcu.handshake_timeout_s
+    if not 0.0 < ai.vcu_timeout_s <= window - ai.period_s + 1e-9:
+        raise ConfigError(
+            f"ai.vcu_timeout_s: expected more than 0 and at most {window - ai.period_s:g} s "
+            f"(the AI's safe frames must be out, one {ai.period_s:g} s cycle later, within the "
+            f"VCU's {window:g} s AI_COMMS_LOST window), got {ai.vcu_timeout_s!r}"
+        )
+    if not 1 <= ai.confirm_frames <= config.vcu.missed_frames_max:
+        raise ConfigError(
+            f"ai.confirm_frames: expected 1 to {config.vcu.missed_frames_max} frames, "
+            f"got {ai.confirm_frames!r}"
+        )
+    if ai.frame_warnings_max < 0:
+        raise ConfigError(f"ai.frame_warnings_max: expected 0 or more, got {ai.frame_warnings_max}")
 
 
 def torque_cap_nm(max_wheel_rpm: float, cap_rpm: tuple[float, ...], cap_nm: tuple[float, ...],

@@ -2,7 +2,8 @@
 
 One line per message (the latest frame of each identifier), with the DBC's message and signal
 names and enumeration labels, refreshed a few times a second; bad frames are counted at the
-bottom. CHANNEL is ``vcan0``, ``can0`` or ``virtual``.
+bottom. CHANNEL is ``vcan0``, ``can0``, ``virtual`` (this process only) or ``udp[:GROUP[:PORT]]``
+(another process's bus, e.g. the wire-mode simulator's).
 
     python -m fsai.can.monitor vcan0 [--variant 2026] [--once]
 """
@@ -38,17 +39,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m fsai.can.monitor", description=__doc__.split("\n")[0]
     )
-    parser.add_argument("channel", help="vcan0, can0 or virtual")
+    parser.add_argument("channel", help="vcan0, can0, virtual, or udp[:GROUP[:PORT]] (another "
+                        "process's bus, e.g. python -m fsai.sim.wire's)")  # fmt: skip
     parser.add_argument("--variant", default="2021", choices=("2021", "2026"))
     parser.add_argument("--refresh-s", type=float, default=0.25)
     parser.add_argument(
         "--once", action="store_true", help="print one view after --refresh-s and exit"
     )
     args = parser.parse_args(argv)
+    if not 0.0 < args.refresh_s <= 3600.0:  # NaN fails too; time.sleep overflows far above
+        parser.error(f"--refresh-s: expected seconds in (0, 3600], got {args.refresh_s!r}")
     codec = Codec(args.variant)
     try:
         bus = open_bus(args.channel)
-    except OSError as e:
+    except (OSError, ValueError) as e:
         print(f"cannot open {args.channel}: {e}", file=sys.stderr)
         return 2
     latest: dict[int, str] = {}

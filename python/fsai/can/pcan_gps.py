@@ -4,8 +4,9 @@ Per IMU sample the module sends 0x600 (acceleration, 3.91 mG steps), 0x610 (X, Y
 0x611 (Z rate, deg/s floats); per fix 0x620 (status), 0x621 (course, speed), 0x622 (longitude),
 0x623 (latitude) and 0x624 (altitude). :class:`PcanGpsAssembler` completes an
 :class:`~fsai.msgs.ImuSample` on 0x611 and a :class:`~fsai.msgs.GnssFix` on 0x624, from the
-latest of the other frames. Course on the bus is degrees clockwise from north; GnssFix's is ENU
-(0 east, counter-clockwise), in radians.
+latest of the other frames (a fix with no place on earth, or hemisphere letters other than E/W
+and N/S, is dropped and counted). Course on the bus is degrees clockwise from north; GnssFix's
+is ENU (0 east, counter-clockwise), in radians.
 """
 
 from __future__ import annotations
@@ -77,6 +78,7 @@ class PcanGpsAssembler:
 
     horizontal_sigma_m: float = 0.02
     latency_s: float = 0.0  # a fix is stamped this long before its last frame arrived
+    rejected: int = 0  # fixes dropped: a hemisphere letter other than E/W, N/S, or off the globe
     _latest: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def add(self, frame: Decoded, now_s: float) -> ImuSample | GnssFix | None:
@@ -108,9 +110,18 @@ class PcanGpsAssembler:
             return None
         lon_deg = lon["GPS_Longitude_Degree"] + lon["GPS_Longitude_Minutes"] / 60.0
         lat_deg = lat["GPS_Latitude_Degree"] + lat["GPS_Latitude_Minutes"] / 60.0
-        if lon["GPS_IndicatorEW"] == ord("W"):
+        east_west, north_south = lon["GPS_IndicatorEW"], lat["GPS_IndicatorNS"]
+        if (
+            east_west not in (ord("E"), ord("W"))
+            or north_south not in (ord("N"), ord("S"))
+            or lon_deg > 180.0
+            or lat_deg > 90.0
+        ):
+            self.rejected += 1  # no place on earth: not a fix
+            return None
+        if east_west == ord("W"):
             lon_deg = -lon_deg
-        if lat["GPS_IndicatorNS"] == ord("S"):
+        if north_south == ord("S"):
             lat_deg = -lat_deg
         course = math.radians(90.0 - cs["GPS_Course"])
         course = float(wrap_angle(course))

@@ -41,6 +41,7 @@ class RunnerStats:
     wall_s: float = 0.0
     send_errors: int = 0
     step_errors: int = 0
+    overruns: int = 0  # whole periods skipped (a cycle that overran them)
 
     @property
     def loop_hz(self) -> float:
@@ -130,7 +131,8 @@ class RealTimeRunner:
             k += 1
             behind = int((time.monotonic() - t0) / period) - k
             if behind > 0:  # overran whole periods: skip them rather than burst
-                log.warning("CAN loop overran by %d periods", behind)
+                log.debug("CAN loop overran by %d periods", behind)
+                stats.overruns += behind
                 k += behind
         stats.cpu_s = time.thread_time() - cpu0
         stats.wall_s = time.monotonic() - t0

@@ -10,7 +10,18 @@ ai:
   standstill_hold_s: 0.2   # at rest this long before sending MISSION_STATUS = FINISHED
   finish_brake_pct: 60.0   # service brake to stop the car at the mission's end
   estop_brake_pct: 100.0   # brake sent with ESTOP_REQUEST
-  vcu_timeout_s: 0.2       # no VCU2AI_Status this long: the VCU counts as not heard, limits 0
+  # No VCU2AI_Status this long: the VCU is not heard (limits 0); in AS_READY, AS_DRIVING or
+  # AS_FINISHED a fault: no torque, brake, ESTOP_REQUEST, steering held. ads-dv-can.md: every
+  # VCU2AI message has a 10 ms cycle, and the VCU declares AI_COMMS_LOST (EBS) after 100 ms or 10
+  # missed frames; 50 ms (5 cycles) puts the AI's safe frames on the bus by 60 ms, inside that
+  # window, and still rides out 4 missed VCU frames. At most 0.09 s (checked).
+  vcu_timeout_s: 0.05
+  # Consecutive VCU2AI_Status frames that must agree before the AI acts on a new AS state or GO
+  # (each change also checked against the AS state machine of ads-dv-can.md; an illegal one is a
+  # fault); and consecutive VCU2AI_Steer frames with an implausible ANGLE_MAX (beyond the layout's
+  # steer limit) that make a fault. 2: one stray frame is never acted on; GO costs 10 ms.
+  confirm_frames: 2
+  frame_warnings_max: 64   # bad frames: distinct (reason, id) pairs warned about, then counted
   torque_cap_rpm: [300.0, 400.0, 500.0, 600.0, 700.0]  # fastest wheel above (rpm) ...
   torque_cap_nm: [150.0, 120.0, 100.0, 85.0, 50.0]     # ... axle torque at most (Nm) (C API)
 

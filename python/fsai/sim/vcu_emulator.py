@@ -123,6 +123,11 @@ class VcuEmulator:
         self._steer_held_deg = 0.0
         self._started = False
 
+    @property
+    def ai_heard(self) -> bool:
+        """Every AI2VCU frame arrived in the last cycle: the AI computer is up."""
+        return self._started and max(self._missed.values()) == 0
+
     # --- one cycle ----------------------------------------------------------------------------
 
     def step(self, now_s: float, frames: Iterable[can.Message], car: VehicleState) -> VcuOutput:
