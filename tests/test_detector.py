@@ -19,6 +19,7 @@ from fsai.perception.detector import (
     DETECTION_DTYPE,
     ConeDetector,
     DetectorConfig,
+    DetectorModelError,
     Letterbox,
     boxes_xyxy,
     decode,
@@ -67,6 +68,47 @@ def test_decode_reads_the_transposed_layout_alike() -> None:
     b = decode(np.ascontiguousarray(raw.transpose(0, 2, 1)), 5, 0.25, 100)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def _with_non_finite() -> np.ndarray:
+    """A good box (class 1, 0.9) and four that NaN or inf spoil, each scored above it."""
+    raw = yolo_rows(
+        [(320, 192, 100, 50), (100, 100, 20, 20), (200, 100, 20, 20), (300, 300, 20, 20),
+         (500, 100, 20, 20)],
+        [1, 2, 0, 2, 3], [0.9, 0.95, 0.95, 0.95, np.inf], pad_to=20,
+    )  # fmt: skip
+    raw[0, 0, 1] = np.nan  # cx
+    raw[0, 3, 2] = np.inf  # h
+    raw[0, 4 + 4, 3] = np.nan  # another class's score
+    return raw
+
+
+def test_decode_drops_non_finite_boxes_and_scores() -> None:
+    counts: dict[str, int] = {}
+    boxes, scores, classes = decode(_with_non_finite(), 5, 0.25, 1000, counts)
+    np.testing.assert_allclose(boxes, [[270, 167, 370, 217]])
+    np.testing.assert_allclose(scores, [0.9], rtol=1e-6)
+    np.testing.assert_array_equal(classes, [1])
+    assert counts == {"non_finite": 4}
+    decode(yolo_rows([(10, 10, 4, 4)], [0], [0.9]), 5, 0.25, 10, counts)
+    assert counts == {"non_finite": 0}
+
+
+def test_a_model_that_outputs_nan_gives_only_its_finite_boxes(tmp_path: Path) -> None:
+    # before: the NaN and inf boxes came out of detect() as detections
+    det = _detector(tmp_path, _with_non_finite())
+    with pytest.warns(RuntimeWarning, match=r"m\.onnx: the model output 4 candidate boxes"):
+        dets = det.detect(IMAGE)
+    assert len(dets) == 1 and int(dets["class_id"][0]) == 1
+    assert np.isfinite(boxes_xyxy(dets)).all() and np.isfinite(dets["confidence"]).all()
+    np.testing.assert_allclose(boxes_xyxy(dets), [[270, 155, 370, 205]])
+    assert det.stats["non_finite"] == 4 and det.non_finite_total == 4
+    dets = det.detect(IMAGE)  # counted again, warned once
+    assert len(dets) == 1 and det.non_finite_total == 8
+    all_nan = _detector(tmp_path, np.full((1, 9, 50), np.nan, dtype=np.float32))
+    with pytest.warns(RuntimeWarning):
+        assert len(all_nan.detect(IMAGE)) == 0
+    assert all_nan.stats["non_finite"] == 50
 
 
 def test_decode_refuses_an_output_of_another_class_count() -> None:
@@ -260,16 +302,19 @@ def test_faint_boxes_come_apart_as_colour_hints(tmp_path: Path) -> None:
 
 def test_a_model_of_other_classes_is_refused(tmp_path: Path) -> None:
     raw = yolo_rows([(10, 10, 4, 4)], [0], [0.9], num_classes=80, pad_to=100)
-    with pytest.raises(ValueError, match="5 configured classes"):
+    with pytest.raises(DetectorModelError, match=r"m\.onnx: .*5 configured classes"):
         _detector(tmp_path, raw)
 
 
 def test_no_model_file_says_so(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="no detector model"):
         ConeDetector(CONFIG, model_path=tmp_path / "missing.onnx")
-    (tmp_path / "junk.onnx").write_bytes(b"not a model")
-    with pytest.raises(ValueError, match="not a model ONNX Runtime can load"):
-        ConeDetector(CONFIG, model_path=tmp_path / "junk.onnx")
+    for junk in (b"not a model", b"", bytes(range(256)) * 64):
+        (tmp_path / "junk.onnx").write_bytes(junk)
+        with pytest.raises(DetectorModelError) as err:
+            ConeDetector(CONFIG, model_path=tmp_path / "junk.onnx")
+        assert str(err.value).startswith(f"not an ONNX model: {tmp_path / 'junk.onnx'} (")
+        assert isinstance(err.value, ValueError)
 
 
 # -- bad images -----------------------------------------------------------------------------

@@ -129,3 +129,31 @@ def test_detectors_run_in_threads(settings, mount):
 def test_a_scan_in_another_frame_is_a_clear_error(detector):
     with pytest.raises(ValueError, match="lidar_link"):
         detector.detect(PointCloud(0.0, "base_link", np.zeros((10, 4), np.float32)))
+
+
+@pytest.mark.parametrize("scale", [-1.0, -255.0])
+def test_negative_intensities_are_clipped_and_counted_not_every_cone_lost(detector, mount, scale):
+    """No sensor sends a negative intensity (0..1 here, a raw 0-255 reflectivity scaled by the
+    driver); before, the core's intensity term sank every cone's confidence: none were found."""
+    points = _scan(mount)
+    zeroed = points.copy()
+    zeroed[:, 3] = 0.0  # a scan without intensity: what the clipped one must give
+    want = detector.detect(PointCloud(0.0, "lidar_link", zeroed))
+    assert len(want) >= 10
+    negative = points.copy()
+    negative[:, 3] = scale * (points[:, 3] + 0.01)
+    kept = negative.copy()
+    got = detector.detect(PointCloud(0.0, "lidar_link", negative))
+    np.testing.assert_array_equal(got.cones, want.cones)
+    np.testing.assert_array_equal(negative, kept)  # the scan itself left as it was
+    stats = detector.input_stats
+    assert stats["scans"] == 2 and stats["negative_intensity"] == len(points)
+    # half of them negative, some NaN, some raw 0-255: counted apart
+    mixed = points.copy()
+    mixed[::2, 3] = -0.5
+    mixed[1::10, 3] = np.nan
+    mixed[3::10, 3] *= 255.0
+    assert len(detector.detect(PointCloud(0.0, "lidar_link", mixed))) >= 0.8 * len(want)
+    assert stats["negative_intensity"] == len(points) + len(mixed[::2])
+    assert stats["non_finite_intensity"] == len(mixed[1::10])
+    assert stats["intensity_above_one"] == np.count_nonzero(mixed[3::10, 3] > 1.0)

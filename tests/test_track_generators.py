@@ -108,3 +108,26 @@ def test_random_track_round_trip(tmp_path: Path) -> None:
     back = load_track(save_track(track, tmp_path / "random_2.csv"))
     assert back.cones == track.cones and back.car_start == track.car_start
     assert validate_track(back) == []
+
+
+@pytest.mark.parametrize(
+    ("cones", "problem"),
+    [
+        ([TrackCone(4.0 * i, 2.0, "blue") for i in range(30)], "no right boundary: no yellow"),
+        ([TrackCone(4.0 * i, -2.0, "yellow") for i in range(30)], "no left boundary: no blue"),
+        ([TrackCone(5.0, 5.0, "blue")] * 4 + [TrackCone(5.0, 5.0, "big_orange")] * 4, "no right"),
+        (
+            [TrackCone(5.0, 5.0, c) for c in ("blue", "yellow", "big_orange", "big_orange")],
+            "too few boundary cones: 1 left, 1 right",
+        ),
+        ([], "no left boundary"),
+    ],
+    ids=["blue only", "yellow only", "one spot, one side", "one spot", "no cones"],
+)
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # before: NaN timing lines, "mean of empty"
+def test_validate_track_lists_a_missing_side_as_a_problem(cones, problem: str) -> None:
+    # before: an IndexError from boundaries()
+    for event in ("trackdrive", "autocross"):
+        assert any(problem in p for p in validate_track(Track("bad", cones, event=event)))
+    problems = validate_track(Track("bad", cones, event="acceleration"))
+    assert problems == ["acceleration: no start and finish lines of big orange cones"]

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ from matplotlib.figure import Figure
 from fsai.config import ConfigError
 from fsai.perception.detector import (
     ConeDetector,
+    DetectorModelError,
     DetectorSettings,
     boxes_xyxy,
     load_detector_settings,
@@ -339,7 +341,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--limit", type=int, default=0, help="images per split at most (0: all)")
     parser.add_argument("--seed", type=int, default=3, help="of the rendered data set")
-    parser.add_argument("--config", type=Path, help="a detector.yaml (default: the packaged one)")
 
 
 def run_from_args(args: argparse.Namespace) -> dict[str, object]:
@@ -349,7 +350,9 @@ def run_from_args(args: argparse.Namespace) -> dict[str, object]:
     if args.data is not None and not args.data.is_dir():
         raise SystemExit(f"--data {args.data}: not a folder")
     try:
-        settings = load_detector_settings(args.config)
+        settings = load_detector_settings()  # the stack's (python -m fsai.bench --config/--set)
+        ConeDetector(settings.inference, model_path=args.model)  # a bad model: before any render
         return run(args.data, args.model, args.plots, args.limit, args.seed, settings)
-    except (FileNotFoundError, ConfigError) as e:
-        raise SystemExit(f"error: {e}") from e
+    except (FileNotFoundError, ConfigError, DetectorModelError) as e:
+        print(f"python -m fsai.bench detector: error: {e}", file=sys.stderr)
+        raise SystemExit(2) from e

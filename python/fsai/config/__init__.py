@@ -129,6 +129,10 @@ def _convert_field(current: object, value: object, where: str, hint: Any) -> obj
         current = _ZERO.get(kinds[0]) if len(kinds) == 1 else None
         if current is None:
             raise ConfigError(f"{where}: cannot be set from {value!r}")
+    if typing.get_origin(hint) is tuple and args and args[0] is str and not current:
+        if not (isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)):
+            raise ConfigError(f"{where}: expected a list of names, got {value!r}")
+        return tuple(value)  # a list of names that may be empty
     converted = _convert(current, value, where)
     fixed = typing.get_origin(hint) is tuple and args and Ellipsis not in args
     if fixed and len(converted) != len(args):

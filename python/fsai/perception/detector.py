@@ -9,6 +9,12 @@ An image loses its top rows, where no cone can be (the sky above the horizon: `r
 The rest goes through ultralytics' letterbox (scaled to fit, centred, padded with grey), the
 network, a confidence threshold on each box's best class, class-aware NMS, and back to the
 image's own pixels. The result is a structured array of DETECTION_DTYPE, best first.
+
+A candidate box whose coordinates or scores are NaN or infinite (a broken export, float16
+overflow) is dropped in the decode, and counted: ``ConeDetector.stats["non_finite"]`` for the
+last image, ``ConeDetector.non_finite_total`` since the detector was made, and a warning the
+first time. A file ONNX Runtime cannot load, or a model of another shape, is a
+:class:`DetectorModelError` naming the file.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from __future__ import annotations
 import ast
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +45,11 @@ DETECTION_DTYPE = np.dtype(
     ]
 )
 MODELS_DIR = Path(__file__).resolve().parent  # relative model paths start here
+
+
+class DetectorModelError(ValueError):
+    """A model file the detector cannot use (not an ONNX model, or one of another input or
+    output shape): the message names the file and what is wrong."""
 
 
 @dataclass
@@ -235,16 +247,22 @@ def output_layout(shape: tuple[int, ...], num_classes: int) -> bool:
 
 
 def decode(
-    output: np.ndarray, num_classes: int, confidence_threshold: float, max_candidates: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    output: np.ndarray, num_classes: int, confidence_threshold: float, max_candidates: int,
+    counts: dict[str, int] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Raw output -> boxes (K, 4) xyxy in input pixels, scores (K,), class ids (K,), best first.
 
     A box is kept when its best class score exceeds the threshold; at most `max_candidates`.
+    A candidate with a NaN or infinite value (box or any class score) is dropped; `counts`,
+    when given, gets their number as ``counts["non_finite"]``.
     """
     rows = output[0] if output_layout(output.shape, num_classes) else output[0].T
     scores = rows[4:]
     best = scores.max(axis=0)
-    keep = np.flatnonzero(best > confidence_threshold)
+    finite = np.isfinite(rows).all(axis=0)
+    if counts is not None:
+        counts["non_finite"] = int(len(finite) - np.count_nonzero(finite))
+    keep = np.flatnonzero((best > confidence_threshold) & finite)
     if len(keep) > max_candidates:
         keep = keep[np.argpartition(-best[keep], max_candidates - 1)[:max_candidates]]
     keep = keep[np.argsort(-best[keep], kind="stable")]
@@ -322,7 +340,7 @@ class ConeDetector:
         self.session = self._session(path)
         inp = self.session.get_inputs()[0]
         if len(inp.shape) != 4 or _static(inp.shape[1]) not in (None, 3):
-            raise ValueError(f"{path}: input must be (1, 3, H, W), got {inp.shape}")
+            raise DetectorModelError(f"{path}: input must be (1, 3, H, W), got {inp.shape}")
         self._input_name = inp.name
         self._input_dtype = np.float16 if inp.type == "tensor(float16)" else np.float32
         self.input_hw = self._input_hw(inp.shape)
@@ -331,9 +349,19 @@ class ConeDetector:
         self._blob = np.empty((1, 3, *self.input_hw), dtype=np.float32)
         self._boxes: dict[tuple[int, int], Letterbox] = {}
         # one call on grey: checks the output's layout against the classes and warms the session
-        raw = self.infer(np.full((1, 3, *self.input_hw), 0.5, dtype=np.float32))
-        self.channels_first = output_layout(raw.shape, self.num_classes)
+        try:
+            raw = self.infer(np.full((1, 3, *self.input_hw), 0.5, dtype=np.float32))
+        except Exception as e:  # onnxruntime's own types: a graph that does not run
+            raise DetectorModelError(
+                f"{path}: the model does not run on a (1, 3, {self.input_hw[0]}, "
+                f"{self.input_hw[1]}) image: {e}"
+            ) from e
+        try:
+            self.channels_first = output_layout(raw.shape, self.num_classes)
+        except ValueError as e:
+            raise DetectorModelError(f"{path}: {e}") from e
         self.stats: dict[str, float] = {}
+        self.non_finite_total = 0  # candidates with NaN or inf values dropped, all images
 
     def _session(self, path: Path) -> ort.InferenceSession:
         options = ort.SessionOptions()
@@ -353,7 +381,9 @@ class ConeDetector:
         try:
             return ort.InferenceSession(str(path), options, providers=providers)
         except Exception as e:  # onnxruntime raises its own types for a bad file
-            raise ValueError(f"{path}: not a model ONNX Runtime can load: {e}") from e
+            raise DetectorModelError(
+                f"not an ONNX model: {path} (ONNX Runtime cannot load it: {e})"
+            ) from e
 
     def _input_hw(self, shape: list[Any]) -> tuple[int, int]:
         h, w = _static(shape[2]), _static(shape[3])
@@ -398,8 +428,9 @@ class ConeDetector:
         threshold = self.config.confidence_threshold
         if confidence_threshold is not None:
             threshold = confidence_threshold
+        counts: dict[str, int] = {}
         boxes, scores, classes = decode(
-            raw, self.num_classes, threshold, self.config.max_candidates
+            raw, self.num_classes, threshold, self.config.max_candidates, counts
         )
         keep = nms(boxes, scores, classes, self.config.iou_threshold, self.config.max_detections)
         dets = to_detections(box.to_image(boxes[keep]), scores[keep], classes[keep])
@@ -409,5 +440,16 @@ class ConeDetector:
             "inference_ms": 1e3 * (t2 - t1),
             "postprocess_ms": 1e3 * (t3 - t2),
             "candidates": float(len(boxes)),
+            "non_finite": float(counts["non_finite"]),
         }
+        if counts["non_finite"]:
+            if not self.non_finite_total:
+                warnings.warn(
+                    f"{self.model_path}: the model output {counts['non_finite']} candidate boxes "
+                    "with NaN or infinite values; they are dropped (counted in the detector's "
+                    "stats['non_finite'] and non_finite_total; this warning is given once)",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            self.non_finite_total += counts["non_finite"]
         return dets

@@ -45,12 +45,41 @@ class LidarConeDetector:
     def __init__(self, settings: LidarSettings | None = None) -> None:
         self.settings = load_lidar_settings() if settings is None else settings
         self._detector = _core.LidarConeDetector(self.settings.detector)
+        keys = ("scans", "negative_intensity", "non_finite_intensity", "intensity_above_one")
+        self.input_stats = dict.fromkeys(keys, 0)
 
     def detect(self, cloud: PointCloud) -> ConeArray:
-        """Detects the cones of one scan; an empty or all-NaN scan gives an empty array."""
+        """Detects the cones of one scan; an empty or all-NaN scan gives an empty array.
+
+        Intensity is taken in 0..1: the simulator's, and what a driver makes of a sensor's raw
+        8-bit reflectivity (0-255 from Velodyne, Ouster, Hesai and RoboSense) by scaling it by
+        1/255. No sensor sends a negative one (a driver's sign or offset error), and the core's
+        confidence would take it as a negative intensity score, dropping every cone under
+        ``min_confidence``: a negative intensity is clipped to 0 here (the scan's array is left
+        as it is). A NaN or infinite intensity is taken as 0 by the core. Both are counted in
+        ``self.input_stats``, over every scan since the first: ``scans``,
+        ``negative_intensity``, ``non_finite_intensity`` (points with a finite position only)
+        and ``intensity_above_one`` (left as they are: a driver passing raw 0-255 values; the
+        intensity score then saturates). :meth:`detect_points`, the raw call, does none of this.
+        """
         if cloud.frame_id != "lidar_link":
             raise ValueError(f"the scan must be in lidar_link, got {cloud.frame_id!r}")
-        cones = self._detector.detect(cloud.points, self.settings.base_T_lidar)
+        counts = self.input_stats
+        points = cloud.points
+        intensity = points[:, 3].copy()  # contiguous: the checks below are several times faster
+        finite = np.isfinite(intensity)
+        counts["scans"] += 1
+        if not finite.all():
+            placed = np.isfinite(points[~finite, :3]).all(axis=1)
+            counts["non_finite_intensity"] += int(np.count_nonzero(placed))
+            intensity[~finite] = 0.0  # as the core takes them
+        negative = intensity < 0.0
+        counts["intensity_above_one"] += int(np.count_nonzero(intensity > 1.0))
+        if negative.any():
+            counts["negative_intensity"] += int(np.count_nonzero(negative))
+            points = points.copy()
+            points[negative, 3] = 0.0
+        cones = self._detector.detect(points, self.settings.base_T_lidar)
         return ConeArray(stamp=cloud.stamp, frame_id="base_link", cones=cones)
 
     def detect_points(self, points: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 from scipy import interpolate
 
 from fsai.frames import wrap_angle
-from fsai.track.layout import Pose, Track, TrackCone, boundaries, timing_lines
+from fsai.track.layout import Pose, Track, TrackCone, TrackGeometryError, boundaries, timing_lines
 
 
 @dataclass(frozen=True)
@@ -367,7 +367,9 @@ def validate_track(track: Track, rules: TrackRules | None = None) -> list[str]:
     circumradius of consecutive cones on the outside of a turn), longest straight, lap length (the
     mean of the two boundary lengths), the boundaries crossing themselves or each other, and the
     4 big orange cones at the start/finish line. An acceleration track is checked for its 75 m
-    between the timing lines only; a skidpad is not checked.
+    between the timing lines only; a skidpad is not checked. A track with a side of no cones (or
+    no cones at all) gets that one problem ("no right boundary: no yellow cone, ..."), not an
+    exception.
     """
     rules = rules or TrackRules()
     if track.event == "acceleration":
@@ -379,7 +381,10 @@ def validate_track(track: Track, rules: TrackRules | None = None) -> list[str]:
     if track.event == "skidpad":
         return []  # the closed-track rules do not apply; see skidpad_track for its geometry
     problems: list[str] = []
-    left, right = boundaries(track)
+    try:
+        left, right = boundaries(track)
+    except TrackGeometryError as e:  # a side with no cone: nothing more to check
+        return [e.problem]
     if len(left) < 3 or len(right) < 3:
         return [f"too few boundary cones: {len(left)} left, {len(right)} right"]
     n_blue, n_yellow, n_big = (

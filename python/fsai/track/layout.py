@@ -14,6 +14,16 @@ import numpy as np
 EVENTS = ("acceleration", "skidpad", "autocross", "trackdrive")
 
 
+class TrackGeometryError(ValueError):
+    """A track whose cones cannot make what was asked of them (a boundary of no cones): the
+    message names the track and the problem."""
+
+    def __init__(self, track_name: str, problem: str) -> None:
+        super().__init__(f"track {track_name!r}: {problem}")
+        self.track_name = track_name
+        self.problem = problem
+
+
 @dataclass(frozen=True)
 class TrackCone:
     """One cone: its base centre (m) in the track frame and its colour word."""
@@ -92,16 +102,27 @@ def timing_lines(
 
     Big orange cones are grouped into lines by their distance along the start heading (a gap over
     ``cluster_gap_m`` starts a new line); each line joins the mean of its left cones and the mean
-    of its right cones (left/right of the start heading). Without big orange cones, one line
+    of its right cones (left/right of the start heading). A group that makes no line (a lone
+    cone, or cones all on one spot) is left out. Without any line of big orange cones, one line
     perpendicular to the start heading through ``car_start``.
     """
     start = np.array([track.car_start.x, track.car_start.y])
     heading = start_heading(track)
-    lateral = np.array([-heading[1], heading[0]])
-    big = track.xy("big_orange")
-    if len(big) == 0:
-        half = default_half_length_m * lateral
+    lines = _big_orange_lines(track.xy("big_orange"), start, heading, cluster_gap_m)
+    if not lines:
+        half = default_half_length_m * np.array([-heading[1], heading[0]])
         return [TimingLine(start + half, start - half, heading)]
+    return lines
+
+
+def _big_orange_lines(
+    big: np.ndarray, start: np.ndarray, heading: np.ndarray, cluster_gap_m: float
+) -> list[TimingLine]:
+    """The lines the big orange cones ``big`` (N, 2) make, seen from ``start`` along
+    ``heading`` (see :func:`timing_lines`); empty when they make none."""
+    if len(big) == 0:
+        return []
+    lateral = np.array([-heading[1], heading[0]])
     s = (big - start) @ heading
     order = np.argsort(s)
     groups: list[list[int]] = [[int(order[0])]]
@@ -117,13 +138,55 @@ def timing_lines(
             continue
         ranked = np.sort(side)
         split = ranked[int(np.argmax(np.diff(ranked)))]  # the widest lateral gap splits the sides
+        if not (side > split).any():
+            continue  # all on one spot across the heading: no line
         left, right = pts[side > split].mean(axis=0), pts[side <= split].mean(axis=0)
         along = left - right
-        normal = np.array([along[1], -along[0]]) / np.linalg.norm(along)
+        length = float(np.linalg.norm(along))
+        if length < 1e-6:
+            continue
+        normal = np.array([along[1], -along[0]]) / length
         if normal @ heading < 0:
             normal = -normal
         lines.append(TimingLine(left, right, normal))
     return lines
+
+
+def start_behind_first_line(
+    track: Track, behind_m: float, cluster_gap_m: float = 6.0, near_cones: int = 3
+) -> Pose | None:
+    """A start pose for a track that has none, from its timing lines; None when it has none.
+
+    The car (base_link) stands ``behind_m`` behind the centre of the first timing line, on the
+    line's normal and facing along it, as the built-in tracks and the generators stage it. The
+    driving direction is the one that has the blue cones on the left and the yellow on the
+    right: taken first from the ``near_cones`` blue and yellow cones nearest the big orange
+    cones' centroid, then from the first line's own normal. None without a line of big orange
+    cones, or without blue and yellow cones to tell the direction.
+    """
+    big, blue, yellow = (track.xy(c) for c in ("big_orange", "blue", "yellow"))
+    if len(big) < 2 or len(blue) == 0 or len(yellow) == 0:
+        return None
+    centre = big.mean(axis=0)
+
+    def near(pts: np.ndarray) -> np.ndarray:
+        k = min(near_cones, len(pts))
+        return pts[np.argsort(np.linalg.norm(pts - centre, axis=1))[:k]].mean(axis=0)
+
+    left = near(blue) - near(yellow)  # blue on the left, yellow on the right
+    if np.linalg.norm(left) < 1e-6:
+        return None
+    heading = np.array([left[1], -left[0]]) / np.linalg.norm(left)
+    start = centre
+    for _ in range(2):  # again from the first line's own pose, so the result is its own fixpoint
+        lines = _big_orange_lines(big, start, heading, cluster_gap_m)
+        if not lines:
+            return None
+        first = lines[0]
+        heading = first.normal
+        start = first.centre - behind_m * first.normal
+    yaw = math.atan2(float(heading[1]), float(heading[0]))
+    return Pose(float(start[0]), float(start[1]), yaw)
 
 
 def chain_cones(
@@ -171,28 +234,51 @@ def boundaries(track: Track, max_gap_m: float = 12.0) -> tuple[np.ndarray, np.nd
     Left: blue cones plus the big orange cones left of the start heading; right: yellow plus
     the big orange on the right. Chained by :func:`chain_cones` from the start; a cone
     duplicated in the file (within 1 cm) appears once.
+
+    Raises
+    ------
+    TrackGeometryError
+        When a side has no cone (a track of blue cones only, say), naming the track and side.
     """
-    start = np.array([track.car_start.x, track.car_start.y])
-    heading = start_heading(track)
-    lateral = np.array([-heading[1], heading[0]])
-    big = track.xy("big_orange")
-    big_left = big[(big - start) @ lateral > 0]
-    big_right = big[(big - start) @ lateral <= 0]
     sides = []
-    for colour, extra in (("blue", big_left), ("yellow", big_right)):
-        pts = np.vstack([track.xy(colour), extra])
-        chain = pts[chain_cones(pts, start, heading, max_gap_m)]
+    for (side, colour), pts in zip(
+        (("left", "blue"), ("right", "yellow")), _boundary_points(track), strict=True
+    ):
+        if len(pts) == 0:
+            raise TrackGeometryError(
+                track.name,
+                f"no {side} boundary: no {colour} cone, nor a big orange one {side} of the "
+                f"start heading (car_start {_pose_text(track.car_start)})",
+            )
+        start = np.array([track.car_start.x, track.car_start.y])
+        chain = pts[chain_cones(pts, start, start_heading(track), max_gap_m)]
         gaps = np.linalg.norm(np.diff(chain, axis=0), axis=1)
         sides.append(chain[np.r_[True, gaps > 0.01]])  # a duplicated cone once
     return sides[0], sides[1]
 
 
+def _boundary_points(track: Track) -> tuple[np.ndarray, np.ndarray]:
+    """The cones (N, 2) of the left and of the right boundary, unordered."""
+    start = np.array([track.car_start.x, track.car_start.y])
+    heading = start_heading(track)
+    lateral = np.array([-heading[1], heading[0]])
+    big = track.xy("big_orange")
+    on_left = (big - start) @ lateral > 0
+    return np.vstack([track.xy("blue"), big[on_left]]), np.vstack(
+        [track.xy("yellow"), big[~on_left]]
+    )
+
+
+def _pose_text(pose: Pose) -> str:
+    return f"x {pose.x:g} m, y {pose.y:g} m, yaw {pose.yaw:g} rad"
+
+
 def centreline(track: Track, max_pair_m: float = math.inf) -> np.ndarray:
     """Midpoints (N, 2), in driving order, between each left boundary cone and the nearest
     right one, where that one is within ``max_pair_m``. Empty when a side has no cone."""
-    left, right = boundaries(track)
-    if len(left) == 0 or len(right) == 0:
+    if any(len(pts) == 0 for pts in _boundary_points(track)):
         return np.zeros((0, 2))
+    left, right = boundaries(track)
     d = np.linalg.norm(left[:, None, :] - right[None, :, :], axis=2)
     nearest = np.argmin(d, axis=1)
     close = d[np.arange(len(left)), nearest] < max_pair_m
