@@ -18,7 +18,7 @@ from fsai.mission import Phase, make_mission
 from fsai.mission.watchdog import Watchdog, WatchdogConfig, WatchdogInput
 from fsai.msgs import CentrePath, Pose2D, TrackedConeArray, Trajectory, VehicleCommand
 from fsai.perception.lidar import SIZE_LARGE, SIZE_SMALL, TRACK_DTYPE
-from fsai.planning.lap import LapPlanner, LapPlannerConfig
+from fsai.planning.lap import LapPlanner, LapPlannerConfig, _tight_stretches
 from fsai.planning.local import LocalContext, LocalPlanner, LocalPlannerConfig
 from fsai.runners.simulation import stack_for
 from fsai.sim.simulator import SimConfig, Simulator
@@ -101,8 +101,18 @@ def test_the_watchdog_names_the_first_stale_sensor_and_latches():
 )
 def test_the_watchdog_faults(inp: WatchdogInput, fault: str | None):
     dog = Watchdog(WatchdogConfig(), [])
+    assert dog.check(WatchdogInput(0.0, None, Phase.WAIT, -1.0, 0.0, 0.0)) is None  # the start
     found = dog.check(inp)
     assert found is None if fault is None else fault in found
+
+
+def test_the_watchdog_counts_from_its_first_check_on_any_clock():
+    """On the car's wall clock (stamps near 1.8e9 s) the limits count from the stack's start."""
+    dog = Watchdog(WatchdogConfig(), ["lidar"])
+    t0 = 1.8e9
+    assert dog.check(WatchdogInput(t0, POSE0, Phase.WAIT, -1.0, 0.0, 0.0)) is None
+    assert dog.check(WatchdogInput(t0 + 0.4, POSE0, Phase.WAIT, -1.0, 0.0, 0.0)) is None
+    assert dog.check(WatchdogInput(t0 + 0.6, POSE0, Phase.WAIT, -1.0, 0.0, 0.0)).startswith("lidar")
 
 
 def test_the_watchdog_finds_a_stuck_car():
@@ -199,7 +209,7 @@ def _stadium(radius_m: float, straight_m: float = 30.0, width_m: float = 2.5) ->
 def test_the_raceline_s_bends_tighter_than_the_car_are_left_to_the_local_planner():
     line = _stadium(radius_m=2.4)  # 1 / 2.4 m: fssim_thin's raceline hairpin
     p = LapPlanner(LapPlannerConfig())
-    tight = p._tight_stretches(line)
+    tight = _tight_stretches(line, p.config)
     cfg = p.config
     # from 12 m before each half circle to 4 m after it, and nowhere else (the straights are
     # 30 m, each half circle 2.4 pi m; a metre of slack at each end of a window, where the
@@ -216,7 +226,7 @@ def test_the_raceline_s_bends_tighter_than_the_car_are_left_to_the_local_planner
     assert tight[inside].all() and not tight[outside].any()
     x, y = line.xy[:, 0], line.xy[:, 1]
     assert not tight[(np.abs(y) < 1e-6) & (x > 6.0) & (x < 16.0)].any()  # the straights: raceline
-    assert not p._tight_stretches(_stadium(radius_m=8.0)).any()  # the car steers 1 / 8 m
+    assert not _tight_stretches(_stadium(radius_m=8.0), p.config).any()  # the car steers 1 / 8 m
     # in such a stretch the local planner's path is the one driven, else the raceline
     local = Trajectory(0.0, "odom", _straight_path(0.0, 10.0), np.full(21, 4.0))
     p._ref = Trajectory(0.0, "odom", line, np.full(len(line.s), 8.0))

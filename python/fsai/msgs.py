@@ -32,6 +32,13 @@ class PointCloud:
             if extra is not None and extra.shape != (len(self.points),):
                 raise ValueError(f"{name} must have shape ({len(self.points)},), got {extra.shape}")
 
+    def middle_s(self) -> float:
+        """When the scan saw its middle: the stamp, or with point times, the median point's."""
+        if self.times_s is None or len(self.times_s) == 0:
+            return self.stamp
+        times = self.times_s[np.isfinite(self.points[:, 0])]
+        return self.stamp + (float(np.median(times)) if len(times) else 0.0)
+
 
 @dataclass(frozen=True)
 class ConeArray:

@@ -15,6 +15,7 @@ its own, so the same composition runs on simulated time and on the car's wall cl
 from __future__ import annotations
 
 import math
+from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,7 @@ import numpy as np
 from fsai.config.stack import StackConfig
 from fsai.control.base import ControlInput, ControlMode, ControlOutput
 from fsai.estimation.ekf import EkfSettings
-from fsai.estimation.stage import EstimationStage
+from fsai.estimation.stage import EstimationStage, pose_at
 from fsai.fusion.stage import FusionStage
 from fsai.mission import Mission, MissionDecision, MissionInput, Phase
 from fsai.mission.watchdog import Watchdog, WatchdogInput
@@ -39,6 +40,7 @@ from fsai.msgs import (
     VehicleCommand,
 )
 from fsai.perception.camera import CameraConeStage, CameraFrame
+from fsai.perception.deskew import deskew
 from fsai.perception.lidar import SIZE_LARGE, LidarSettings, LidarStage
 from fsai.planning.lap import LapPlanner, LapProgress
 from fsai.planning.local import LocalContext, LocalPlanner
@@ -81,6 +83,10 @@ class Stack:
     camera
         The left camera of a stereo pair: with it, the camera stage and the fusion run on each
         pair; None: the LiDAR alone.
+    executor
+        One worker thread for the rare long jobs (the map's loop closure, the raceline fit), so
+        that the cycle never waits for them (the car's runner); None: they run in the cycle
+        (the simulator, whose clock waits).
     """
 
     def __init__(
@@ -90,11 +96,13 @@ class Stack:
         ekf: EkfSettings,
         lidar: LidarSettings,
         camera: CameraModel | None = None,
+        executor: Executor | None = None,
     ) -> None:
         self.mission = mission
         self.config = config
         self.estimation = EstimationStage(ekf)
         self.lidar = LidarStage(lidar, keep_band=camera is not None)
+        self._base_T_lidar = lidar.base_T_lidar
         self.camera: CameraConeStage | None = None
         self.fusion: FusionStage | None = None
         sensors = ["imu", "lidar", "wheels", "gnss"]
@@ -103,9 +111,9 @@ class Stack:
             hints = config.fusion.colour.hint_min_confidence if config.camera.colour_hints else None
             self.camera = CameraConeStage.from_config(camera, config, hint_threshold=hints)
             sensors.append("camera")
-        self.mapping = MappingStage(config.slam)
+        self.mapping = MappingStage(config.slam, executor)
         self.local = LocalPlanner(config.planning.local, camera is not None, config.frames.body)
-        self.lap = LapPlanner(config.planning.lap)
+        self.lap = LapPlanner(config.planning.lap, executor)
         control = config.control
         self.controller = control.controller_class()(control.settings, control.brakes)
         self.watchdog = Watchdog(config.watchdog, sensors)
@@ -118,6 +126,7 @@ class Stack:
         self._local: Trajectory | None = None
         self._plan_t = -1.0  # when the stack last had a fresh path
         self._last_output = ControlOutput(VehicleCommand())  # the controller's, last cycle
+        self._steering_measured_rad = math.nan  # the VCU's latest report
 
     @property
     def fault(self) -> str | None:
@@ -141,7 +150,8 @@ class Stack:
         last = self._last_output  # the last cycle's target and command
         fault = self.watchdog.check(WatchdogInput(
             now_s, pose, self.mission.phase, self._plan_t, last.target_speed_mps, speed,
-            last.command.axle_torque_nm))  # fmt: skip
+            last.command.axle_torque_nm, math.radians(last.command.steering_deg),
+            self._steering_measured_rad))  # fmt: skip
         if fault is not None:
             self.mission.abort()
         ready = pose is not None and self.local.path is not None and fault is None
@@ -159,19 +169,25 @@ class Stack:
             if messages:
                 self.watchdog.saw(name, messages[-1].stamp)
         self._pose = self.estimation.step(readings.imu, readings.gnss, readings.wheels)
+        if readings.wheels:
+            self._steering_measured_rad = readings.wheels[-1].steering_angle_rad
 
     def _on_scan(self, cloud: PointCloud) -> None:
+        """The scan placed by the pose of its middle (the estimate moved to it), its points
+        moved there where their times are known, planned from the latest."""
         self.watchdog.saw("lidar", cloud.stamp)
-        out = self.lidar.step(cloud, self._pose)
+        seen_at = None if self._pose is None else pose_at(self._pose, cloud.middle_s())
+        if seen_at is not None:
+            cloud = deskew(cloud, seen_at, self._base_T_lidar)
+        out = self.lidar.step(cloud, seen_at)
         self.info.cones, self.info.cloud, self.info.new_scan = out.detections, cloud, True
-        if self._pose is None or out.tracks is None:
+        if self._pose is None or seen_at is None or out.tracks is None:
             return
-        p = self._pose
         if out.band_odom is not None:
             self._band = out.band_odom
         self._tracks = out.tracks
-        self._map(out.detections, p)
-        trajectory = self.local.step(out.tracks, p, self._local_context())
+        self._map(out.detections, seen_at)
+        trajectory = self.local.step(out.tracks, self._pose, self._local_context())
         if trajectory is not None:
             self._local, self._plan_t = trajectory, self._t
 
@@ -191,7 +207,7 @@ class Stack:
         self.watchdog.saw("camera", images.stamp)
         if self._pose is None:
             return
-        p = self._pose
+        p = pose_at(self._pose, images.stamp)
         frame = self.info.camera = self.camera.step(images, p)
         if self._tracks is None:
             return

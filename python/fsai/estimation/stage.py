@@ -3,7 +3,9 @@ EKF (fsai.estimation.ekf), the car's pose odom -> base_link out."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import replace
 
 from fsai.estimation.ekf import EkfSettings, StateEstimator
 from fsai.msgs import GnssFix, ImuSample, Pose2D, WheelSpeeds
@@ -42,3 +44,17 @@ class EstimationStage:
     def problems(self) -> list[str]:
         """Bad input seen so far, one line per kind."""
         return self.estimator.problems()
+
+
+def pose_at(pose: Pose2D, stamp: float) -> Pose2D:
+    """The pose moved to `stamp` at its own velocity (constant twist: the body's vx, vy and yaw
+    rate), for a measurement a little older or newer than the estimate (a LiDAR scan completes
+    a turn, 100 ms, after its middle); the same object when the stamps agree."""
+    dt = stamp - pose.stamp
+    if dt == 0.0:
+        return pose
+    heading = pose.yaw + 0.5 * pose.yaw_rate * dt  # the arc's mean heading
+    c, s = math.cos(heading), math.sin(heading)
+    return replace(pose, stamp=stamp, x=pose.x + (c * pose.vx - s * pose.vy) * dt,
+                   y=pose.y + (s * pose.vx + c * pose.vy) * dt,
+                   yaw=pose.yaw + pose.yaw_rate * dt)  # fmt: skip

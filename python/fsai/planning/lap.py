@@ -15,7 +15,9 @@ raceline again from where it is.
 
 from __future__ import annotations
 
+import logging
 import math
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +29,8 @@ from fsai.planning.config import SpeedProfileConfig
 from fsai.planning.path import one_loop
 from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
 from fsai.planning.speed_profile import speed_profile
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -84,8 +88,10 @@ class ReferenceUpdate:
 class LapPlanner:
     """The reference path (a mission's, or the raceline after lap 1), chosen once per cycle."""
 
-    def __init__(self, config: LapPlannerConfig) -> None:
+    def __init__(self, config: LapPlannerConfig, executor: Executor | None = None) -> None:
         self.config = config
+        self._executor = executor  # fits the raceline off the stack's cycle (the car's)
+        self._pending: Future | None = None
         self._lap1_map: list[np.ndarray] = []  # the car's poses in map during lap 1
         self._lap1_from: np.ndarray | None = None  # the first DRIVE pose (odom x, y)
         self._raceline: tuple[CentrePath, np.ndarray] | None = None  # map frame, speeds
@@ -128,31 +134,42 @@ class LapPlanner:
         if self._lap1_map or away:
             self._lap1_map.append(np.asarray(pose_in_map)[:2].copy())
 
-    def fit(self, cones_xy: np.ndarray) -> None:
-        """The raceline of lap 1's loop within the mapped cones (map frame; once)."""
+    def fit(self, cones_xy: np.ndarray | Future) -> None:
+        """The raceline of lap 1's loop within the mapped cones (map frame; once). With an
+        executor the fit (2.7 s on FSG's track on a 2-core x86) runs on it, the cones may be a
+        future of its earlier job (the map's loop closure), and the first :meth:`update` after
+        it is done takes the raceline up: the car drives its local plan meanwhile."""
         self._tried = True
         driven = one_loop(np.array(self._lap1_map).reshape(-1, 2))
-        line = lap_raceline(driven, cones_xy, self.config.raceline_fit)
-        if line is None:
+        if self._executor is None:
+            assert not isinstance(cones_xy, Future), "a future of the cones needs an executor"
+            self._take(fit_raceline(driven, cones_xy, self.config))
             return
-        speeds = speed_profile(line, self.config.raceline_profile, v_start_mps=0.0,
-                               v_end_mps=None)  # fmt: skip
-        self._raceline = (line, speeds)
-        self._tight = self._tight_stretches(line)
+        config = self.config
+
+        def job() -> tuple[CentrePath, np.ndarray, np.ndarray] | None:
+            cones = cones_xy.result() if isinstance(cones_xy, Future) else cones_xy
+            return fit_raceline(driven, cones, config)
+
+        self._pending = self._executor.submit(job)
+
+    def _take(self, fitted: tuple[CentrePath, np.ndarray, np.ndarray] | None) -> None:
+        if fitted is not None:
+            line, speeds, self._tight = fitted
+            self._raceline = (line, speeds)
+
+    def _collect(self) -> None:
+        """The background fit's raceline, once it is done (a failed fit: none, logged)."""
+        if self._pending is None or not self._pending.done():
+            return
+        job, self._pending = self._pending, None
+        try:
+            self._take(job.result())
+        except Exception:
+            log.exception("the raceline fit failed: the car drives its local plan")
 
     def _multi_lap(self, progress: LapProgress) -> bool:
         return self.config.raceline and progress.target_laps > 1
-
-    def _tight_stretches(self, line: CentrePath) -> np.ndarray:
-        """Per sample of the closed raceline: within a bend much tighter than the car can
-        steer (tight_above_1pm), widened by tight_before_m and tight_after_m."""
-        out = np.zeros(len(line.s), dtype=bool)
-        cfg = self.config
-        total = line.length_m
-        for i in np.flatnonzero(np.abs(line.curvature) > cfg.tight_above_1pm):
-            ahead = (line.s - line.s[i]) % total  # how far each sample is past sample i
-            out |= (ahead <= cfg.tight_after_m) | (ahead >= total - cfg.tight_before_m)
-        return out
 
     # --- each cycle -------------------------------------------------------------------------
 
@@ -166,6 +183,7 @@ class LapPlanner:
     ) -> ReferenceUpdate:
         """Chooses this cycle's reference: the mission's path (odom) where it gives one, else
         the raceline (moved from map into odom by `map_T_odom`, x, y, yaw) once fitted."""
+        self._collect()
         if mission_path is None and self._raceline is not None:
             return self._follow_raceline(stamp, pose, map_T_odom)
         if mission_path is None:
@@ -257,3 +275,26 @@ class LapPlanner:
             self._joined, self._join = True, None
             return line, began
         return joined, began
+
+
+def fit_raceline(
+    driven: np.ndarray, cones_xy: np.ndarray, config: LapPlannerConfig
+) -> tuple[CentrePath, np.ndarray, np.ndarray] | None:
+    """The raceline of the driven loop within the cones (map frame), its speeds and its tight
+    stretches; None when the lap is too short to fit."""
+    line = lap_raceline(driven, cones_xy, config.raceline_fit)
+    if line is None:
+        return None
+    speeds = speed_profile(line, config.raceline_profile, v_start_mps=0.0, v_end_mps=None)
+    return line, speeds, _tight_stretches(line, config)
+
+
+def _tight_stretches(line: CentrePath, cfg: LapPlannerConfig) -> np.ndarray:
+    """Per sample of the closed raceline: within a bend much tighter than the car can steer
+    (tight_above_1pm), widened by tight_before_m and tight_after_m."""
+    out = np.zeros(len(line.s), dtype=bool)
+    total = line.length_m
+    for i in np.flatnonzero(np.abs(line.curvature) > cfg.tight_above_1pm):
+        ahead = (line.s - line.s[i]) % total  # how far each sample is past sample i
+        out |= (ahead <= cfg.tight_after_m) | (ahead >= total - cfg.tight_before_m)
+    return out

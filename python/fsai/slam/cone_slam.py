@@ -130,6 +130,10 @@ class ConeSlam:
         self.stats = SlamStats()
         self.loop_closed = False
         self.frozen = False
+        # the owner closes the loop itself (off the update, fsai.slam.stage): update() only
+        # says when it is due, in loop_pending
+        self.defer_loop_closure = False
+        self.loop_pending = False
         self.travelled_m = 0.0
         self.noise_scale = 1.0  # on the observation covariances (adaptive_scale_max)
         self._map_T_odom = np.zeros(3)
@@ -257,7 +261,8 @@ class ConeSlam:
             stats.new, stats.removed = update_map(
                 self, stamp, z, z_class, z_cov, matched, ids, new_rows
             )
-            if loop_due(self):
+            self.loop_pending = self.defer_loop_closure and loop_due(self)
+            if not self.defer_loop_closure and loop_due(self):
                 t1 = time.perf_counter()
                 try_close(self, require_near_start=True)
                 stats.smoother_ms = (time.perf_counter() - t1) * 1e3 if self.loop_closed else 0.0
