@@ -117,3 +117,44 @@ def test_bad_settings_are_refused_before_the_run(tmp_path, capsys):
     assert main(["--set", "lidar.detector.crop.max_range_m=-5", "--out", str(out)]) == 2
     assert "lidar.detector.crop.max_range_m: must be finite and positive" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_terminated_run_still_writes_its_report_and_a_readable_log(tmp_path):
+    """SIGTERM (and Ctrl-C) end the run with its report (not finished, the reason) and an MCAP
+    log a reader opens; the exit status is 1, not finished."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "term"
+    proc = subprocess.Popen([sys.executable, "-m", "fsai.run", "--mission", "autocross",
+                             "--sensors", "lidar", "--no-progress", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+    deadline = time.monotonic() + 120.0
+    while not (out / "run.mcap").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(2.0)  # driving by now
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 1, proc.stdout.read().decode()
+    report = json.loads((out / "report.json").read_text())
+    assert report["finished"] is False and report["end_reason"] == "stopped by SIGTERM"
+    assert (out / "trajectory.png").stat().st_size > 0
+    got = read_log(out / "run.mcap")
+    assert got["/tf"]["messages"]
+
+
+@pytest.mark.parametrize("out", ["afile/below", "afile"])
+def test_a_bad_out_is_refused_with_its_reason(tmp_path, capsys, out: str):
+    (tmp_path / "afile").write_text("")
+    assert main(["--out", str(tmp_path / out), "--no-progress"]) == 2
+    assert "cannot write the run folder there" in capsys.readouterr().err
+
+
+@pytest.mark.e2e
+def test_a_fault_after_the_last_lap_still_finishes(tmp_path):
+    """eufs_hairpin with the LiDAR alone, seed 0: the lap is done, then the local planner finds
+    no path past the line; the car brakes to rest and the run is finished, the fault noted."""
+    report = run(tmp_path, mission="autocross", track="eufs_hairpin", sensors=("lidar",))
+    assert report["finished"] is True and len(report["laps"]) == 1, report["end_reason"]
+    assert report.get("after_finish", "").startswith("stack: no path")

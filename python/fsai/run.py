@@ -7,14 +7,17 @@ then the options below; the run folder gets the configuration the run used (conf
 
 ``--can virtual`` (or ``--can vcan0``): the same run with the stack's commands and its IMU, GNSS
 and wheel inputs going over the ADS-DV CAN bus to a VCU emulator and the simulator
-(:mod:`fsai.runners.sim_can`). ``--can can0 --no-sim``: the real car's VCU check (no sensor
-drivers yet).
+(:mod:`fsai.runners.sim_can`). ``--no-sim --can can0 --lidar helios:udp://0.0.0.0:6699
+[--camera ...] [--gnss-source ...]``: the car (fsai.runners.car), or the wire-mode simulator
+with ``--can udp``; without ``--lidar`` only the VCU check.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,7 +30,9 @@ from fsai.config.stack import (
     build_stack_config,
     load_config,
 )
-from fsai.runners.options import GNSS_PRESETS, LIGHTINGS, MISSION_NAMES, RunOptions
+from fsai.events import GNSS_PRESETS, LIGHTINGS, MISSION_NAMES
+from fsai.runners.car import CarOptions, run_car, run_real_car
+from fsai.runners.options import RunOptions
 
 # The simulator's own sections of the configuration (sensors.yaml, vehicle.yaml).
 SIM_SECTIONS = {"sensors": "sensors.yaml", "vehicle": "vehicle.yaml"}
@@ -43,8 +48,9 @@ class Invocation:
     out: Path | None = None
     gui: bool = False
     progress: bool = True
-    no_sim: bool = False  # with can: the real car (the VCU check only, for now)
+    no_sim: bool = False  # with can: the car (or the wire-mode simulator), on the wall clock
     vcu_timeout_s: float = 3.0
+    car: CarOptions | None = None  # with no_sim: the drivers
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -73,7 +79,12 @@ def _parser() -> argparse.ArgumentParser:
         choices=LIGHTINGS,
         help="the camera's lighting preset (sensors.yaml)",
     )
-    p.add_argument("--max-time", type=float, default=None, help="sim time limit (s)")
+    p.add_argument(
+        "--max-time",
+        type=float,
+        default=None,
+        help="time limit (s): sim time; with --no-sim, wall time from GO",
+    )
     p.add_argument("--max-speed", type=float, default=None, help="speed cap (m/s)")
     p.add_argument("--no-progress", action="store_true", help="no live progress line")
     p.add_argument(
@@ -86,10 +97,38 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-sim",
         action="store_true",
-        help="with --can: the real car, no simulator (checks the VCU, then stops: "
-        "no sensor drivers yet)",
+        help="with --can: the car (or the wire-mode simulator, python -m fsai.sim.wire): the "
+        "stack on the wall clock, fed by the drivers below",
+    )
+    p.add_argument(
+        "--lidar",
+        default=None,
+        metavar="SOURCE",
+        help="--no-sim: helios:udp://HOST:PORT or helios:pcap:FILE",
+    )
+    p.add_argument(
+        "--camera",
+        default=None,
+        metavar="SOURCE",
+        help="--no-sim: zed:v4l2:/dev/video0, zed:gst:PIPELINE, zed:file:VIDEO or "
+        "zed:stream:SOCKET (with ?calibration=SN.conf&mode=VGA)",
+    )
+    p.add_argument(
+        "--gnss-source",
+        default=None,
+        metavar="SOURCE",
+        help="--no-sim: nmea:serial:/dev/ttyUSB0?baud=115200, nmea:udp://HOST:PORT "
+        "or nmea:tcp://HOST:PORT (default: the PCAN-GPS on the CAN bus)",
     )
     p.add_argument("--vcu-timeout", type=float, default=3.0, help="--no-sim: VCU wait (s)")
+    p.add_argument(
+        "--fault",
+        action="append",
+        default=None,
+        metavar="KIND@START[:DUR][=VALUE]",
+        help="a fault injected into the simulated run (repeatable; e.g. "
+        "lidar_drop@12:2, gnss_jump@10=5; docs/reliability.md)",
+    )
     return p  # fmt: skip
 
 
@@ -103,6 +142,8 @@ def _cli_run_section(a: argparse.Namespace) -> dict[str, Any]:
     out = {k: v for k, v in given.items() if v is not None}
     if a.sensors is not None:
         out["sensors"] = [s.strip() for s in a.sensors.split(",") if s.strip()]
+    if a.fault:
+        out["faults"] = list(a.fault)
     return out
 
 
@@ -119,9 +160,15 @@ def parse_args(argv: list[str] | None = None) -> Invocation:
     options = apply_mapping(RunOptions(), data["run"], "run")
     config = build_stack_config(data)
     activate(data)  # whatever is built with its default settings follows the command line too
-    _check_sim_sections(data["sim"])
+    car = None
+    if a.no_sim:  # the car needs nothing of the simulator
+        car = CarOptions(can=a.can, lidar=a.lidar, camera=a.camera, gnss=a.gnss_source,
+                         vcu_timeout_s=a.vcu_timeout, max_time_s=options.max_time_s,
+                         out=a.out or Path("runs", time.strftime("car-%Y%m%d-%H%M%S")))  # fmt: skip
+    else:
+        _check_sim_sections(data["sim"])
     return Invocation(options, config, data, out=a.out, gui=a.gui, progress=not a.no_progress,
-                      no_sim=a.no_sim, vcu_timeout_s=a.vcu_timeout)  # fmt: skip
+                      no_sim=a.no_sim, vcu_timeout_s=a.vcu_timeout, car=car)  # fmt: skip
 
 
 def _check_sim_sections(sim: dict[str, Any]) -> None:
@@ -135,8 +182,12 @@ def _check_sim_sections(sim: dict[str, Any]) -> None:
     params_from_mapping(sim.get("vehicle", {}), "sim.vehicle")
 
 
+def _number(value: object, fmt: str) -> str:
+    return format(value, fmt) if isinstance(value, int | float) else "n/a"
+
+
 def summary(report: dict) -> str:
-    """The end-of-run summary for the terminal."""
+    """The end-of-run summary for the terminal (a field the run did not produce reads n/a)."""
     laps = ", ".join(f"{lap['time_s']:.2f}" for lap in report["laps"]) or "none"
     lines = [
         f"{report['mission']} on {report['track']}: "
@@ -146,28 +197,41 @@ def summary(report: dict) -> str:
         f"(cones hit {report['cones_hit']}, off course {report['off_course']})",
         f"  speed mean {report['mean_speed_mps']:.2f} m/s, max {report['max_speed_mps']:.2f} m/s,"
         f" max lateral acc {report['max_lat_acc_mps2']:.2f} m/s^2",
-        f"  localisation RMSE {report['loc_rmse_m']:.3f} m; cone map {report['map_cones']} cones"
-        + (f", RMSE {report['map_rmse_m']:.3f} m" if report.get("map_rmse_m") is not None else ""),
-        f"  sim {report['sim_time_s']:.1f} s in {report['wall_time_s']:.1f} s wall "
-        f"(RTF {report['rtf']:.2f})",
     ]
+    if "map_cones" in report:
+        rmse = report.get("map_rmse_m")
+        lines.append(
+            f"  localisation RMSE {_number(report.get('loc_rmse_m'), '.3f')} m; cone map "
+            f"{report['map_cones']} cones" + (f", RMSE {rmse:.3f} m" if rmse is not None else "")
+        )
+    lines.append(f"  sim {report['sim_time_s']:.1f} s in {report['wall_time_s']:.1f} s wall "
+                 f"(RTF {_number(report.get('rtf'), '.2f')})")  # fmt: skip
     if "can" in report:
         can = report["can"]
         lines.append(f"  CAN {can['channel']}: AS {' -> '.join(can['as_states'])}, "
                      f"bad frames {can['bad_frames']}, fault {can['fault'] or 'none'}")  # fmt: skip
+    if "wire" in report:
+        wire = report["wire"]
+        lines.append(f"  wire: AS {' -> '.join(wire['as_states'])}; real-time factor "
+                     f"{wire['wire_rtf']:.2f}; sent {wire['sent']}")  # fmt: skip
     if "out" in report:
         lines.append(f"  run folder: {report['out']}")
     return "\n".join(lines)
 
 
+EXIT_FINISHED, EXIT_NOT_FINISHED, EXIT_REFUSED, EXIT_INTERNAL = 0, 1, 2, 3
+
+
 def main(argv: list[str] | None = None) -> int:
-    """The command line; exit status 0 when the event finished, 1 when not, 2 on bad input."""
+    """The command line. The exit status: 0 the event finished, 1 it did not (the report says
+    why), 2 the input was refused (nothing run), 3 an internal error (the report is still
+    written, with the traceback)."""
     try:
         inv = parse_args(argv)
-        if inv.no_sim:
-            from fsai.runners.car import run_real_car
-
-            return run_real_car(inv.options.can or "", inv.vcu_timeout_s, inv.config.can)
+        if inv.car is not None:
+            if inv.car.lidar is None:  # nothing to drive with: the VCU gate alone
+                return run_real_car(inv.car.can, inv.vcu_timeout_s, inv.config.can)
+            return run_car(inv.car, inv.config, inv.effective)
         from fsai.runners.simulation import run
         from fsai.sim.sensor_config import sensors_from_mapping
         from fsai.sim.vehicle_params import params_from_mapping
@@ -180,9 +244,15 @@ def main(argv: list[str] | None = None) -> int:
         )  # fmt: skip
     except (FileNotFoundError, ValueError) as err:
         print(f"fsai.run: {err}", file=sys.stderr)
-        return 2
+        return EXIT_REFUSED
+    except Exception:  # a bug: say so plainly, and never as "not finished"
+        print(f"fsai.run: internal error\n{traceback.format_exc()}", file=sys.stderr)
+        return EXIT_INTERNAL
     print(summary(report))
-    return 0 if report["finished"] else 1
+    if "internal_error" in report:
+        print(f"fsai.run: internal error\n{report['internal_error']}", file=sys.stderr)
+        return EXIT_INTERNAL
+    return EXIT_FINISHED if report["finished"] else EXIT_NOT_FINISHED
 
 
 if __name__ == "__main__":

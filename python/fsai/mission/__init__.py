@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from fsai.events import DEFAULT_LAPS, REFEREE_EVENT
 from fsai.mission.base import (
     AccelerationConfig,
     EbsTestConfig,
@@ -26,13 +27,6 @@ MISSIONS: dict[str, type[Mission]] = {
     "inspection-b": InspectionB,
     "ebs-test": EbsTest,
 }
-DEFAULT_LAPS = {"trackdrive": 10, "autocross": 1, "skidpad": 4, "acceleration": 1}
-# The referee's event for each mission (inspections are judged as a trackdrive that never ends).
-REFEREE_EVENT = {
-    "acceleration": "acceleration", "skidpad": "skidpad", "autocross": "autocross",
-    "trackdrive": "trackdrive", "inspection": "trackdrive", "inspection-b": "trackdrive",
-    "ebs-test": "trackdrive",
-}  # fmt: skip
 
 
 def make_mission(name: str, config: MissionConfig | None = None) -> Mission:

@@ -34,11 +34,24 @@ class WatchdogConfig:
     stuck_s: float = 5.0  # wanting to move but at rest this long: the car is stuck
     moving_mps: float = 0.3  # below this the car is at rest
     wants_to_move_mps: float = 1.0  # a target speed above this means the car should move
+    # The steering actuator follows its request at 60 deg/s (vehicle.yaml), and pure pursuit asks
+    # for no faster: a measured angle this far from the request for this long is a fault.
+    steering_error_rad: float = 0.087  # 5 deg
+    steering_error_s: float = 0.5
+    # The pose (odom -> base_link) must move continuously: a step beyond what the car's speed
+    # covers in a cycle, by this much and by pose_jump_sigmas of the estimate's own position
+    # sigma before the step, means the estimator jumped (e.g. it took the GNSS again after
+    # rejecting a jump of its fixes), and every cone tracked in odom is then wrong. (While the
+    # estimate converges its sigma is large: a standard GNSS's first fixes move it by a metre.)
+    pose_jump_m: float = 1.0
+    pose_jump_sigmas: float = 5.0
 
     def __post_init__(self) -> None:
         positive(self, *(f"{s}_stale_s" for s in SENSORS), "no_path_s", "estimator_start_s",
                  "stuck_s")  # fmt: skip
         non_negative(self, "moving_mps", "wants_to_move_mps")
+        positive(self, "steering_error_rad", "steering_error_s", "pose_jump_m",
+                 "pose_jump_sigmas")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -52,6 +65,8 @@ class WatchdogInput:
     target_speed_mps: float  # the last cycle's
     speed_mps: float
     drive_torque_nm: float = 0.0  # the last cycle's command
+    steering_request_rad: float = 0.0  # the last cycle's command
+    steering_measured_rad: float = math.nan  # the VCU's latest report (NaN: none yet)
 
 
 class Watchdog:
@@ -64,34 +79,48 @@ class Watchdog:
         self.config = config
         self.fault: str | None = None
         self._limits = {s: getattr(config, f"{s}_stale_s") for s in SENSORS if s in sensors}
-        self._last = dict.fromkeys(self._limits, 0.0)
+        self._last: dict[str, float] = {}
+        self._start: float | None = None  # the first check: the stack's start, on its clock
         self._still_since: float | None = None
+        self._steer_off_since: float | None = None
+        self._last_pose = None
 
     def saw(self, sensor: str, stamp: float) -> None:
         """A message of `sensor` stamped `stamp` arrived."""
-        if sensor in self._last:
+        if sensor in self._limits:
             self._last[sensor] = stamp
 
     def check(self, inp: WatchdogInput) -> str | None:
-        """The fault, if the stack cannot go on (it stays once found)."""
+        """The fault, if the stack cannot go on (it stays once found). The limits count from
+        the first check (the stack's start, on whatever clock it runs: simulated or wall)."""
+        if self._start is None:
+            self._start = inp.stamp
         if self.fault is None:
             self.fault = self._find(inp)
         return self.fault
 
     def _find(self, inp: WatchdogInput) -> str | None:
         cfg, t = self.config, inp.stamp
+        assert self._start is not None
         for name, limit in self._limits.items():
-            if t - self._last[name] > limit:
-                return f"{name} stale: nothing for {t - self._last[name]:.2f} s"
+            last = self._last.get(name, self._start)
+            if t - last > limit:
+                return f"{name} stale: nothing for {t - last:.2f} s"
         p = inp.pose
         if p is None:
-            if t > cfg.estimator_start_s:
+            if t - self._start > cfg.estimator_start_s:
                 return "the state estimator has not started (no good GNSS fix)"
             return None
         if not all(math.isfinite(v) for v in (p.x, p.y, p.yaw, p.vx, p.vy)):
             return "the state estimator gave non-finite values"
+        jump = self._jump(p)
+        if jump is not None:
+            return jump
         if inp.phase in (Phase.DRIVE, Phase.STOP) and t - inp.plan_stamp > cfg.no_path_s:
             return f"no path for {t - max(inp.plan_stamp, 0.0):.2f} s"
+        steering = self._steering(inp)
+        if steering is not None:
+            return steering
         asks = inp.target_speed_mps > cfg.wants_to_move_mps or inp.drive_torque_nm > 0.0
         wants = inp.phase is Phase.DRIVE and asks
         if wants and inp.speed_mps < cfg.moving_mps:
@@ -100,4 +129,35 @@ class Watchdog:
                 return f"the car is stuck: at rest for {cfg.stuck_s:g} s while driving"
         else:
             self._still_since = None
+        return None
+
+    def _steering(self, inp: WatchdogInput) -> str | None:
+        """The steering actuator not following its request while the car moves."""
+        cfg, t = self.config, inp.stamp
+        error = abs(inp.steering_request_rad - inp.steering_measured_rad)
+        if inp.speed_mps < cfg.moving_mps or not error > cfg.steering_error_rad:
+            self._steer_off_since = None
+            return None
+        self._steer_off_since = t if self._steer_off_since is None else self._steer_off_since
+        if t - self._steer_off_since > cfg.steering_error_s:
+            asked, measured = (
+                math.degrees(v) for v in (inp.steering_request_rad, inp.steering_measured_rad)
+            )
+            return (f"the steering does not follow: asked {asked:.1f} deg, measured "
+                    f"{measured:.1f} deg for {cfg.steering_error_s:g} s")  # fmt: skip
+        return None
+
+    def _jump(self, p: Pose2D) -> str | None:
+        """A step of the pose beyond what its speed covers since the last one."""
+        last, self._last_pose = self._last_pose, p
+        if last is None or p.stamp <= last.stamp:
+            return None
+        covered = max(math.hypot(last.vx, last.vy), math.hypot(p.vx, p.vy)) * (p.stamp - last.stamp)
+        step = math.hypot(p.x - last.x, p.y - last.y)
+        sigma = 0.0
+        if last.covariance is not None:
+            sigma = math.sqrt(max(float(last.covariance[0, 0] + last.covariance[1, 1]), 0.0))
+        cfg = self.config
+        if step - covered > max(cfg.pose_jump_m, cfg.pose_jump_sigmas * sigma):
+            return f"the state estimator jumped {step:.2f} m in {p.stamp - last.stamp:.2f} s"
         return None

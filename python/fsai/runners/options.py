@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
-MISSION_NAMES = ("acceleration", "skidpad", "autocross", "trackdrive", "inspection",
-                 "inspection-b", "ebs-test")  # fmt: skip
+from fsai.events import GNSS_PRESETS, LIGHTINGS, MISSION_NAMES
+
 SENSOR_NAMES = ("lidar", "camera")
-GNSS_PRESETS = ("rtk", "standard")
-LIGHTINGS = ("noon", "low_sun", "dusk", "overcast")  # sensors.yaml's presets
 
 
 @dataclass(frozen=True)
@@ -31,6 +30,7 @@ class RunOptions:
     max_speed_mps: float | None = None  # a cap on the mission's speed; None: the mission's
     dt_s: float = 0.01  # the control cycle
     can: str | None = None  # drive through the CAN bus on this channel ("virtual", vcan0)
+    faults: tuple[str, ...] = ()  # injected faults, KIND@START[:DURATION][=VALUE] (fsai.sim.faults)
 
     def __post_init__(self) -> None:
         def bad(name: str, why: str) -> ValueError:
@@ -58,3 +58,16 @@ class RunOptions:
             raise bad("dt_s", "must be in (0, 0.1] s")
         if self.can is not None and not self.can.strip():
             raise bad("can", "expected a CAN channel (virtual, vcan0, can0)")
+
+
+def prepare_out(out: Path) -> Path:
+    """The run folder, made (and checked writable) before the run: a clear error if not."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".fsai-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        why = err.strerror or str(err)
+        raise ValueError(f"--out {out}: cannot write the run folder there ({why})") from None
+    return out

@@ -12,8 +12,11 @@ commands and its IMU, GNSS and wheel inputs go over the ADS-DV CAN bus to a VCU 
 
 from __future__ import annotations
 
+import math
+import os
 import sys
 import time
+import traceback
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -22,24 +25,25 @@ import numpy as np
 import yaml
 
 from fsai.config.stack import StackConfig, ekf_settings, lidar_settings
-from fsai.mission import DEFAULT_LAPS, REFEREE_EVENT, Mission, make_mission
+from fsai.events import DEFAULT_LAPS, REFEREE_EVENT, default_track
+from fsai.mission import Mission, make_mission
 from fsai.msgs import VehicleCommand
-from fsai.runners.options import RunOptions
-from fsai.runners.sim_can import AS_LEAD_IN_S, GatedMission, SimCanLink
+from fsai.runners.gate import GatedMission
+from fsai.runners.options import RunOptions, prepare_out
+from fsai.runners.sim_can import SimCanLink
+from fsai.sim.faults import FaultPlan, parse_fault
 from fsai.sim.referee import RefereeConfig
 from fsai.sim.sensor_config import SensorsConfig, load_sensors_config
 from fsai.sim.simulator import SimConfig, Simulator
 from fsai.sim.vehicle_params import VehicleParams
 from fsai.slam.evaluation import map_error
 from fsai.stack import Stack
+from fsai.stopping import AS_LEAD_IN_S, StopRequest
 from fsai.track.layout import Track
 from fsai.track.track_io import load_track
 from fsai.viz.mcap_log import McapLog
 from fsai.viz.plots import plot_speed, plot_trajectory
 from fsai.viz.report import RunRecord, build_report, write_report
-
-DEFAULT_TRACK = "eufs_small_track"
-DEFAULT_TRACKS = {"acceleration": "eufs_acceleration", "skidpad": "eufs_skidpad"}
 
 
 class Progress:
@@ -72,7 +76,7 @@ class Progress:
 
 def resolved(opts: RunOptions) -> RunOptions:
     """The options with the mission's defaults filled in (track, laps)."""
-    track = opts.track or DEFAULT_TRACKS.get(opts.mission, DEFAULT_TRACK)
+    track = opts.track or default_track(opts.mission)
     laps = opts.laps or DEFAULT_LAPS.get(opts.mission, 1)
     return replace(opts, track=track, laps=laps)
 
@@ -102,10 +106,15 @@ def run(
     folder's config.yaml (its run section is set to the resolved options)."""
     opts = resolved(opts)
     assert opts.track is not None and opts.laps is not None
+    faults = FaultPlan([parse_fault(f) for f in opts.faults], opts.seed)
+    on_bus = any(f.kind.startswith("can_") or f.kind == "vcu_fault" for f in faults.faults)
+    if on_bus and not opts.can:
+        raise ValueError("--fault can_*/vcu_fault: needs --can (the faults act on the bus)")
     event = REFEREE_EVENT[opts.mission]
     track = load_track(opts.track, event=event)
-    out = out or Path("runs") / f"{opts.mission}-{track.name}-{opts.seed}"
-    out.mkdir(parents=True, exist_ok=True)
+    if gui and not os.environ.get("DISPLAY"):
+        raise ValueError("--gui needs a display, and DISPLAY is not set (run without --gui)")
+    out = prepare_out(out or Path("runs") / f"{opts.mission}-{track.name}-{opts.seed}")
     if effective is not None:
         _write_config(out / "config.yaml", effective, opts)
     mcfg = replace(config.mission, laps=opts.laps)
@@ -121,20 +130,27 @@ def run(
     record = RunRecord(mission=opts.mission, track=track.name, seed=opts.seed,
                        laps_target=opts.laps)  # fmt: skip
     bar = Progress(progress)
-    log = McapLog(out / "run.mcap")
     wall0 = time.monotonic()
     link: SimCanLink | None = None
+    log: McapLog | None = None
     try:
         sim.reset(track, seed=opts.seed, event=event,
                   referee=RefereeConfig(trackdrive_laps=opts.laps))  # fmt: skip
         stack = stack_for(sim, track, mission, config)
-        log.write_static(track, config.frames.base_T("lidar_link"))
         limit = time_limit(opts)
         if opts.can:  # the commands and IMU/GNSS/wheels over CAN; the mission waits for GO
-            link = SimCanLink(sim, opts.can, opts.mission, config.can)
-            stack.mission = GatedMission(mission, link)  # type: ignore[assignment]
+            link = SimCanLink(sim, opts.can, opts.mission, config.can, faults)
+            stack.mission = GatedMission(mission, link.ai)  # type: ignore[assignment]
             limit += AS_LEAD_IN_S
-        end_reason, d = _drive(sim, stack, link, record, log, bar, opts, limit, wall0)
+        log = McapLog(out / "run.mcap")
+        log.write_static(track, config.frames.base_T("lidar_link"))
+        with StopRequest() as stop:
+            try:
+                end_reason, d = _drive(sim, stack, link, record, log, bar, opts, limit, wall0,
+                                       stop, faults)  # fmt: skip
+            except Exception as err:  # still report what happened up to here
+                end_reason, d = f"internal error: {type(err).__name__}: {err}", None
+                record.internal_error = traceback.format_exc()
         bar.done()
         record.end_reason = end_reason
         record.stack_laps = stack.mission.laps_done()
@@ -148,7 +164,8 @@ def run(
     finally:
         if link is not None:
             link.close()
-        log.close()
+        if log is not None:
+            log.close()
         sim.close()
     plot_trajectory(record, track, out / "trajectory.png")
     plot_speed(record, out / "speed.png")
@@ -166,13 +183,20 @@ def stack_for(sim: Simulator, track: Track, mission: Mission, config: StackConfi
     return Stack(mission, config, ekf, lidar_settings(config), camera)
 
 
-def _drive(sim, stack, link, record, log, bar, opts, limit, wall0):
-    """The loop: steps until the mission finished at rest, or a fault stopped the car."""
+def _drive(sim, stack, link, record, log, bar, opts, limit, wall0, stop, faults):
+    """The loop: steps until the mission finished at rest, or a fault stopped the car. A stack
+    fault after the event was completed (every lap counted by the referee) only brakes the car
+    to rest: the run is finished, the fault noted in the report."""
     mission = stack.mission
     command = VehicleCommand(0.0, 0.0, stack.config.control.brakes.hold_pct)
     end_reason, settle_until, d = "", None, None
     while True:
-        readings = (link or sim).step(command, opts.dt_s)
+        if link is not None:  # the faults act on the CAN bridge's side
+            readings = link.step(command, opts.dt_s)
+        else:
+            steering_deg = math.degrees(sim.state.steering_rad)
+            plant = faults.command(sim.time_s, command, steering_deg)
+            readings = faults.readings(sim.time_s + opts.dt_s, sim.step(plant, opts.dt_s))
         t = sim.time_s
         command = stack.step(readings, t)
         if link is not None:
@@ -188,19 +212,25 @@ def _drive(sim, stack, link, record, log, bar, opts, limit, wall0):
             f" | {sim.state.speed:5.2f} m/s | cones hit {ref.doo_count} | "
             f"t {t:6.1f} s | RTF {t / max(wall, 1e-9):4.1f}x | {d.phase.value if d else ''}"
         )
+        if stop.reason is not None:
+            return stop.reason, d
         if settle_until is not None:
             if t >= settle_until:
                 return end_reason, d
             continue
+        if ref.finished and stack.fault and not record.after_finish:
+            record.after_finish = f"stack: {stack.fault}"  # the car brakes to rest, done
         if d is not None and d.finished and (link is None or link.as_finished):
             settle_until = t + 0.1  # let the referee see the car at rest
+        elif record.after_finish and sim.state.speed < 0.05:
+            settle_until = t + 0.1
         elif link is not None and link.fault and not end_reason:
             end_reason = f"CAN: {link.fault}"
             mission.abort()
         elif ref.dnf and not end_reason:
             end_reason = f"referee: {ref.dnf_reason}"
             mission.abort()
-        elif stack.fault and not end_reason:
+        elif stack.fault and not end_reason and not record.after_finish:
             end_reason = f"stack: {stack.fault}"
         elif t >= limit and not end_reason:
             end_reason = f"time limit of {limit:g} s reached"
@@ -215,7 +245,7 @@ def _write_config(path: Path, effective: dict[str, Any], opts: RunOptions) -> No
         "mission": opts.mission, "track": opts.track, "laps": opts.laps, "seed": opts.seed,
         "sensors": list(opts.sensors), "gnss": opts.gnss, "lighting": opts.lighting,
         "max_time_s": opts.max_time_s, "max_speed_mps": opts.max_speed_mps, "dt_s": opts.dt_s,
-        "can": opts.can,
+        "can": opts.can, "faults": list(opts.faults),
     }  # fmt: skip
     header = "# This run's configuration: python -m fsai.run --config config.yaml repeats it.\n"
     path.write_text(header + yaml.safe_dump(data, sort_keys=False))

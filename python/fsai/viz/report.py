@@ -48,6 +48,8 @@ class RunRecord:
     wall_time_s: float = 0.0
     problems: list[str] = field(default_factory=list)
     can: dict | None = None  # the CAN link's part of the report (``--can`` runs only)
+    after_finish: str = ""  # a fault after the event was completed (the car braked to rest)
+    internal_error: str = ""  # the traceback of an error that ended the run
 
     def add(self, t: float, state, info, command, referee_state) -> None:
         """One control cycle: the true state, the stack's cycle info, the command, the score."""
@@ -123,6 +125,10 @@ def build_report(record: RunRecord, referee_state) -> dict:
         report["time_over_ideal"] = round(total / ideal, 4) if lap_times else None
     if record.can is not None:
         report["can"] = dict(record.can)
+    if record.after_finish:
+        report["after_finish"] = record.after_finish
+    if record.internal_error:
+        report["internal_error"] = record.internal_error
     return report
 
 
