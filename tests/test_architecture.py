@@ -13,12 +13,13 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "python" / "fsai"
 
 # What the car runs: the stack's stages, its messages and configuration, the CAN link, the
-# track format and the car's runner. (fsai.run, the command, imports the simulator only when
-# asked for a simulated run: the test below loads it without the simulator.)
+# track format, the sensor drivers and the car's runner. (fsai.run, the command, imports the
+# simulator only when asked for a simulated run: the test below loads it without the simulator.)
 STACK = [
-    "msgs.py", "cones.py", "stack.py", "frames", "config", "perception", "fusion",
-    "estimation", "slam", "planning", "control", "mission", "can", "track", "runners/options.py",
-    "runners/car.py",
+    "msgs.py", "cones.py", "events.py", "stack.py", "frames", "config", "perception", "fusion",
+    "estimation", "slam", "planning", "control", "mission", "can", "track", "drivers",
+    "runners/options.py", "runners/car.py", "runners/can_link.py", "runners/gate.py",
+    "runners/sensors.py", "runners/latency.py", "stopping.py",
 ]  # fmt: skip
 NOT_FOR_THE_STACK = ("fsai.sim", "fsai.training", "fsai.benchmarks", "fsai.runners.simulation",
                      "fsai.runners.sim_can", "pybullet", "ultralytics", "torch")  # fmt: skip
@@ -60,6 +61,7 @@ def test_the_car_s_commands_load_no_simulator_module():
     code = (
         "import sys; sys.modules['pybullet'] = None\n"
         "import fsai.stack, fsai.run, fsai.can.monitor, fsai.runners.car\n"
+        "import fsai.drivers.helios, fsai.drivers.nmea, fsai.drivers.zed, fsai.runners.sensors\n"
         "from fsai.config.stack import load_stack_config; load_stack_config()\n"
         "bad = sorted(m for m in sys.modules if m.startswith(('fsai.sim', 'fsai.training')))\n"
         "print(bad); sys.exit(1 if bad else 0)\n"

@@ -1,9 +1,13 @@
-"""`python -m fsai.bench sim` and `ekf` on small runs: every promised key, with sane values."""
+"""`python -m fsai.bench sim`, `ekf` and `drivers` on small runs: every promised key, with sane
+values."""
 
 from __future__ import annotations
 
 import argparse
 
+import pytest
+
+from fsai.benchmarks import drivers as drivers_bench
 from fsai.benchmarks import ekf as ekf_bench
 from fsai.benchmarks import sim as sim_bench
 from fsai.track.layout import centreline
@@ -31,3 +35,18 @@ def test_ekf_bench_speed_keys():
     result = ekf_bench.speed(20_000, 300)
     for key in ("updates_per_s", "filterpy_updates_per_s", "python_call_us"):
         assert result[key] > 0.0, key  # timings are reported, never asserted
+
+
+def test_drivers_bench_keys_without_the_wire_run():
+    args = argparse.Namespace(scans=2, repeat=2, sentences=500, no_wire=True)
+    result = drivers_bench.run_from_args(args)
+    for key in ("msop_packets_per_s", "msop_packets_per_s_numpy", "scan_assembly_ms",
+                "nmea_sentences_per_s", "nmea_sentences_per_s_pynmea2_parse"):  # fmt: skip
+        assert result[key] > 0.0, key  # timings are reported, never asserted
+    rate = result["msop_packets_per_s"]
+    assert result["msop_realtime_factor"] == pytest.approx(rate / 750.0)
+    assert result["msop_speedup_vs_numpy"] == pytest.approx(
+        rate / result["msop_packets_per_s_numpy"]
+    )
+    assert result["nmea_realtime_factor"] == pytest.approx(result["nmea_sentences_per_s"] / 50.0)
+    assert "e2e_latency_ms_p99" not in result  # the wire run was skipped

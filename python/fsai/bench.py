@@ -3,8 +3,8 @@
     python -m fsai.bench [--json-dir DIR]          every stage, one STAGE.json each
     python -m fsai.bench lidar [--json FILE] [--scans N] [--repeat R] [--seed S]
     python -m fsai.bench lidar --dump-scans FILE   (scans for the C++ replay tool)
-    python -m fsai.bench ekf | sim | can | stereo | detector | fusion | slam [--json FILE]
-        (see --help; slam [--laps N] [--tracks A,B])
+    python -m fsai.bench ekf | sim | can | stereo | detector | fusion | slam | drivers
+        [--json FILE] (see --help; slam [--laps N] [--tracks A,B]; drivers [--no-wire])
     python -m fsai.bench --config FILE --set section.key=value STAGE ...
         (the stack's configuration for every stage: files and settings over the packaged one)
 
@@ -34,6 +34,7 @@ STAGES = {
     "detector": "Camera cone detector (YOLOv8, ONNX Runtime): mAP, class accuracy, latency",
     "fusion": "LiDAR-camera fusion: F1 and position error by range, colour accuracy, speed",
     "slam": "Cone SLAM: map and localisation error over ten laps, update time",
+    "drivers": "The car's drivers (LiDAR, NMEA) and its runner's latency on the wire",
 }
 
 

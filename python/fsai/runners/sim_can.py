@@ -11,7 +11,7 @@ in-process bus; any other channel is SocketCAN (vcan0), with both ends on that i
 
 The car goes through the AS sequence: OFF -> READY (switches on, mission chosen) -> the RES go
 5 s later -> DRIVING -> the mission's stop -> FINISHED at standstill. Until DRIVING with GO the
-mission is held in WAIT (:class:`GatedMission`).
+mission is held in WAIT (:class:`fsai.runners.gate.GatedMission`).
 """
 
 from __future__ import annotations
@@ -20,44 +20,19 @@ import itertools
 import math
 from dataclasses import replace
 
-from fsai.can import AiSide, AsState, CanConfig, DriveRequest, Mission, open_bus, receive_all
+from fsai.can import AiSide, AsState, CanConfig, DriveRequest, open_bus, receive_all
 from fsai.can.bus import VIRTUAL
 from fsai.can.protocol import ShutdownCause
-from fsai.mission import Mission as StackMission
-from fsai.mission import MissionDecision, MissionInput, Phase
+from fsai.events import AMI_MISSION
 from fsai.msgs import SensorReadings, VehicleCommand
+from fsai.runners.gate import AiFeed, driving
 from fsai.sim.can_bridge import CanSimBridge
+from fsai.sim.faults import FaultPlan
 from fsai.sim.simulator import Simulator
 from fsai.sim.vcu_emulator import VcuEmulator
+from fsai.sim.wire_vcu import res_go
 
-# The mission chosen on the car (AMI_STATE) for each of the run's missions.
-AMI_MISSION = {
-    "acceleration": Mission.ACCELERATION, "skidpad": Mission.SKIDPAD,
-    "autocross": Mission.AUTOCROSS, "trackdrive": Mission.TRACK_DRIVE,
-    "inspection": Mission.STATIC_INSPECTION_A, "inspection-b": Mission.STATIC_INSPECTION_B,
-    "ebs-test": Mission.TRACK_DRIVE,
-}  # fmt: skip
-AS_LEAD_IN_S = 6.0  # OFF -> READY -> 5 s -> GO: added to the run's time limit
 _virtual_ids = itertools.count()
-
-
-class GatedMission:
-    """A mission held in WAIT until `link` says the car may drive (AS_DRIVING with GO)."""
-
-    def __init__(self, mission: StackMission, link: SimCanLink) -> None:
-        self._mission, self._link = mission, link
-
-    @property
-    def phase(self) -> Phase:
-        return self._mission.phase if self._link.driving else Phase.WAIT
-
-    def update(self, inp: MissionInput) -> MissionDecision:
-        if not self._link.driving and self._mission.phase is Phase.WAIT:
-            return MissionDecision(Phase.WAIT, 0.0, stop_in_m=0.0)
-        return self._mission.update(inp)
-
-    def __getattr__(self, name: str):
-        return getattr(self._mission, name)
 
 
 class SimCanLink:
@@ -75,8 +50,14 @@ class SimCanLink:
         The CAN configuration; None: the defaults.
     """
 
-    def __init__(self, sim: Simulator, channel: str, mission: str,
-                 config: CanConfig | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        sim: Simulator,
+        channel: str,
+        mission: str,
+        config: CanConfig | None = None,
+        faults: FaultPlan | None = None,
+    ) -> None:
         self.sim, self.channel = sim, channel
         config = config or CanConfig()
         # the fixes' accuracy, which the bus does not carry: the simulated receiver's
@@ -94,9 +75,9 @@ class SimCanLink:
         inputs = self.emulator.inputs
         inputs.as_master = inputs.ts_master = True
         inputs.mission = int(AMI_MISSION[mission])
-        self.bridge = CanSimBridge(sim, self.vcu_bus, self.emulator)
+        self.bridge = CanSimBridge(sim, self.vcu_bus, self.emulator, faults)
+        self.feed = AiFeed(self.ai)
         self.frames_sent = 0  # both ends
-        self._estimate_stamp: float | None = None
         self._speed_mps = 0.0  # the stack's speed estimate, reported in AI2VCU_Status
 
     # --- the run loop's side ------------------------------------------------------------------
@@ -104,10 +85,7 @@ class SimCanLink:
     @property
     def driving(self) -> bool:
         """The AI has heard AS_DRIVING with GO (or the car got past it)."""
-        vcu = self.ai.vcu
-        return vcu.as_state in (AsState.AS_DRIVING, AsState.AS_FINISHED) and (
-            vcu.go or vcu.as_state == AsState.AS_FINISHED
-        )
+        return driving(self.ai)
 
     @property
     def as_finished(self) -> bool:
@@ -132,7 +110,7 @@ class SimCanLink:
         for frame in self.ai.step(now, receive_all(self.ai_bus)):
             self.ai_bus.send(frame)
             self.frames_sent += 1
-        self._res_go(now)
+        res_go(self.emulator, now)  # the officials' part
         out = self.bridge.step(now, dt)
         self.frames_sent += out.sent
         m = self.ai.take_measurements()
@@ -140,26 +118,8 @@ class SimCanLink:
 
     def after_cycle(self, now_s: float, stack) -> None:
         """After the stack's cycle: feed the AI watchdog, pass on a fault or the mission's end."""
-        info, wd = stack.info, self.ai.watchdog
-        wd.feed("loop", now_s)
-        if info.new_scan:
-            wd.feed("perception", now_s)
-        if info.pose is not None and info.pose.stamp != self._estimate_stamp:
-            self._estimate_stamp = info.pose.stamp
-            wd.feed("estimate", now_s)
-        self._speed_mps = info.speed_mps
-        if stack.fault is not None and wd.reason is None and self.driving:
-            wd.fail(f"stack: {stack.fault}")
-        d = info.decision
-        if d is not None and d.finished:
-            self.ai.finish()
-
-    def _res_go(self, now_s: float) -> None:
-        """The RES go switch, raised 5 s after AS_READY (the officials' part)."""
-        emu = self.emulator
-        ready_for = now_s - emu.state_since_s + 1e-9
-        if emu.state == AsState.AS_READY and ready_for >= self.config.vcu.ready_min_s:
-            emu.inputs.res_go = True
+        self.feed.after_cycle(now_s, stack)
+        self._speed_mps = self.feed.speed_mps
 
     def report(self) -> dict:
         """The CAN part of the run report."""

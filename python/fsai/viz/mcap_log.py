@@ -86,8 +86,10 @@ class McapLog:
         self.counts[topic] += 1
 
     def write_static(self, track, base_T_lidar: np.ndarray) -> None:
-        """The true cone layout and the LiDAR mount, at t = 0."""
+        """The true cone layout (none on the car) and the LiDAR mount, at t = 0."""
         self._base_T_lidar = np.asarray(base_T_lidar, dtype=np.float64)
+        if track is None:
+            return
         xy = track.xy()
         colours = track.colours()
         rgba = np.array([COLOUR_RGBA.get(c, COLOUR_RGBA["unknown"]) for c in colours])
@@ -102,15 +104,18 @@ class McapLog:
         return False
 
     def write_cycle(self, t: float, state, info, command) -> None:
-        """What one control cycle adds: the true state, the stack's cycle info, the command."""
+        """What one control cycle adds: the true state (None on the car), the stack's cycle
+        info, the command."""
         if info.new_scan and info.cones is not None:
             self._write_scan(t, info)
         if info.fused is not None:
             self._write_fused(t, info.fused)
         if not self._due("pose", t):
             return
-        self.write("/truth/pose", t, {"timestamp": fx.stamp(t), "frame_id": "odom",
-                                      "pose": fx.pose2d(state.x, state.y, state.yaw)})  # fmt: skip
+        if state is not None:
+            truth = fx.pose2d(state.x, state.y, state.yaw)
+            self.write("/truth/pose", t, {"timestamp": fx.stamp(t), "frame_id": "odom",
+                                          "pose": truth})  # fmt: skip
         tfs = [fx.transform(t, "base_link", "lidar_link", self._base_T_lidar)]
         p = info.pose
         if p is not None:
