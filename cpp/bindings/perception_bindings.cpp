@@ -16,6 +16,7 @@
 #include "bindings/bindings.hpp"
 #include "perception/beam_model.hpp"
 #include "perception/cone_tracker.hpp"
+#include "perception/deskew.hpp"
 #include "perception/lidar_cone_detector.hpp"
 #include "perception/lidar_config.hpp"
 
@@ -198,6 +199,24 @@ struct Tracker {
 
 void define_configs(py::module_& m);
 
+py::array_t<float> deskew(const py::array& points, const py::array& times_s, float reference_s,
+                          float vx, float vy, float yaw_rate, const py::array& base_T_lidar) {
+  const perception::ScanView view = scan_view(points);
+  const auto times = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(times_s);
+  if (!times || times.ndim() != 1 || static_cast<std::size_t>(times.shape(0)) != view.size()) {
+    throw py::value_error("times_s must have shape (N,) for points of shape (N, 4); got " +
+                          shape_of(times_s));
+  }
+  const Eigen::Matrix4f mount = transform_of(base_T_lidar, "base_T_lidar");
+  py::array_t<float> out({static_cast<py::ssize_t>(view.size()), py::ssize_t{4}});
+  float* data = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    perception::deskew_scan(view, times.data(), reference_s, {vx, vy, yaw_rate}, mount, data);
+  }
+  return out;
+}
+
 }  // namespace
 
 void define_perception(py::module_& m) {
@@ -206,6 +225,11 @@ void define_perception(py::module_& m) {
   PYBIND11_NUMPY_DTYPE(TrackRecord, id, x_odom, y_odom, x, y, var_x, var_y, cov_xy, confidence,
                        size_class, hits, age, misses, confirmed);
   define_configs(m);
+  m.def("deskew", &deskew, py::arg("points"), py::arg("times_s"), py::arg("reference_s"),
+        py::arg("vx"), py::arg("vy"), py::arg("yaw_rate"), py::arg("base_T_lidar"),
+        "An (N, 4) float32 scan in lidar_link with each point moved from where the sensor was "
+        "when it fired (times_s after the stamp) to where it is at reference_s (after the "
+        "stamp), by the car's twist (vx, vy in base_link, yaw_rate); a new array.");
   m.def("validate",
         py::overload_cast<const perception::LidarDetectorConfig&>(&perception::validate),
         py::arg("config"),

@@ -7,6 +7,7 @@ add_library(fsai_perception STATIC
   cone_tracker.cpp
   cone_validation.cpp
   crop.cpp
+  deskew.cpp
   grid_index.cpp
   ground.cpp
   lidar_cone_detector.cpp

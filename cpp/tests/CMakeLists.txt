@@ -3,6 +3,7 @@ add_executable(test_perception
   test_beam_model.cpp
   test_clustering.cpp
   test_crop.cpp
+  test_deskew.cpp
   test_detector.cpp
   test_ground.cpp
   test_tracker.cpp
