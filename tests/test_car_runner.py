@@ -234,3 +234,103 @@ def test_a_stack_that_raises_on_the_car_brakes_asks_for_the_estop_and_reports(
     assert report["ai_watchdog"] == "internal error in the stack" and not report["finished"]
     assert vcu.emulator.state == AsState.EMERGENCY_BRAKE  # the AI's ESTOP_REQUEST reached it
     assert (tmp_path / "run" / "run.mcap").exists()
+
+
+class _FakeLink:
+    """What the car runner's wind-down and mission wait read: the AI side's view of the VCU."""
+
+    def __init__(self, as_state: AsState, ami: int = 3) -> None:
+        self.lock = threading.Lock()
+        vcu = SimpleNamespace(last_status_s=time.time(), ami_state=ami)
+        self.ai = SimpleNamespace(as_state=as_state, vcu=vcu)
+
+    def hear(self, as_state: AsState | None = None, ami: int | None = None) -> None:
+        with self.lock:
+            self.ai.as_state = self.ai.as_state if as_state is None else as_state
+            self.ai.vcu.ami_state = self.ai.vcu.ami_state if ami is None else ami
+            self.ai.vcu.last_status_s = time.time()
+
+
+def _vcu_thread(link: _FakeLink, seconds: float, then: AsState | None = None) -> threading.Thread:
+    """A VCU that goes on sending for `seconds`, then reports `then` (None: falls silent)."""
+
+    def run() -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            link.hear()
+            time.sleep(0.01)
+        if then is not None:
+            link.hear(then)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_after_the_finish_the_ai_s_frames_go_on_until_the_master_switch_is_off() -> None:
+    from fsai.runners.car import _wind_down
+    from fsai.stopping import StopRequest
+
+    link = _FakeLink(AsState.AS_FINISHED)
+    thread = _vcu_thread(link, 0.6, then=AsState.AS_OFF)
+    start = time.monotonic()
+    _wind_down(link, finished=True, stop=StopRequest())
+    assert 0.55 <= time.monotonic() - start < 1.0  # not before AS_OFF, soon after it
+    thread.join()
+
+
+def test_after_the_finish_a_vcu_that_falls_silent_ends_the_run() -> None:
+    from fsai.runners.car import VCU_GONE_S, _wind_down
+    from fsai.stopping import StopRequest
+
+    link = _FakeLink(AsState.AS_FINISHED)
+    thread = _vcu_thread(link, 0.3)  # then the car is switched off
+    start = time.monotonic()
+    _wind_down(link, finished=True, stop=StopRequest())
+    assert 0.3 + VCU_GONE_S - 0.05 <= time.monotonic() - start < 0.3 + VCU_GONE_S + 0.5
+    thread.join()
+
+
+def test_after_a_stop_the_frames_go_on_while_the_vcu_brakes_then_end() -> None:
+    from fsai.runners.car import BRAKE_HOLD_S, _wind_down
+    from fsai.stopping import StopRequest
+
+    link = _FakeLink(AsState.AS_DRIVING)
+    thread = _vcu_thread(link, 0.2, then=AsState.EMERGENCY_BRAKE)  # the AI asked for the e-stop
+    keep = _vcu_thread(link, 3.0)  # and the VCU goes on reporting it
+    start = time.monotonic()
+    _wind_down(link, finished=False, stop=StopRequest())
+    assert 0.2 + BRAKE_HOLD_S - 0.05 <= time.monotonic() - start < 0.2 + BRAKE_HOLD_S + 0.5
+    assert link.ai.as_state == AsState.EMERGENCY_BRAKE
+    thread.join()
+    keep.join()
+
+
+def test_the_runner_waits_for_the_mission_chosen_on_the_car() -> None:
+    from fsai.runners.car import _wait_for_mission
+    from fsai.stopping import StopRequest
+
+    link = _FakeLink(AsState.AS_OFF, ami=0)
+    chooser = threading.Timer(0.3, lambda: link.hear(ami=4))  # trackdrive, chosen at the car
+    chooser.start()
+    start = time.monotonic()
+    assert _wait_for_mission(link, StopRequest()) == 4
+    assert time.monotonic() - start >= 0.29
+    stopped = StopRequest()
+    stopped.reason = "stopped by SIGINT"
+    assert _wait_for_mission(_FakeLink(AsState.AS_OFF, ami=0), stopped) is None
+
+
+def test_a_sensor_source_that_cannot_be_opened_is_refused_with_its_reason() -> None:
+    import socket
+
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 0))
+    try:
+        port = taken.getsockname()[1]
+        options = SimpleNamespace(lidar=f"helios:udp://127.0.0.1:{port}", camera=None, gnss=None)
+        sensors = open_sensors(options, load_stack_config())
+        with pytest.raises(SensorError, match="the lidar driver cannot open its source"):
+            sensors.start()
+    finally:
+        taken.close()

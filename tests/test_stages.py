@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fsai.cones import BLUE, YELLOW
-from fsai.config.stack import load_section, load_stack_config
+from fsai.config.stack import ekf_settings, lidar_settings, load_section, load_stack_config
 from fsai.control.base import ControlInput, ControlMode
 from fsai.control.pure_pursuit import PurePursuitController
 from fsai.frames import BodyOutline
@@ -339,3 +339,31 @@ def test_a_car_that_cannot_move_is_found_stuck():
             stack.step(sim.step(held, 0.01), sim.time_s)
         assert stack.fault is not None and "stuck" in stack.fault, stack.fault
         assert stack.mission.phase is Phase.ABORTED
+
+
+def test_mapping_after_the_command_gives_the_same_commands_and_map():
+    """The car's runner maps a scan after the cycle's command is out (map_after_command): off
+    the raceline nothing in the cycle reads the map, so the commands and, after the last
+    after_command, the map are those of the stack that maps before planning."""
+    track = load_track("eufs_small_track")
+    config = load_stack_config()
+    with Simulator(SimConfig()) as sim:
+        sim.reset(track, seed=3)
+        inline = stack_for(sim, track, make_mission("autocross"), config)
+        ekf = ekf_settings(config, track.car_start.yaw, sim.config.datum)
+        later = Stack(make_mission("autocross"), config, ekf, lidar_settings(config),
+                      map_after_command=True)  # fmt: skip
+        command = VehicleCommand(0.0, 0.0, 30.0)
+        scans, grown_after = 0, 0
+        for _ in range(400):  # 4 s: off the line and into the first bend
+            readings = sim.step(command, 0.01)
+            scans += len(readings.lidar)
+            command = inline.step(readings, sim.time_s)
+            assert later.step(readings, sim.time_s) == command
+            mapped = len(later.mapping.slam.landmarks())
+            later.after_command()
+            grown_after += len(later.mapping.slam.landmarks()) > mapped
+    assert scans >= 35 and sim.state.speed > 3.0
+    assert grown_after > 0 and len(later.mapping.slam.landmarks()) > 10
+    assert np.array_equal(later.mapping.slam.landmarks(), inline.mapping.slam.landmarks())
+    np.testing.assert_array_equal(later.mapping.map_T_odom, inline.mapping.map_T_odom)

@@ -87,6 +87,10 @@ class Stack:
         One worker thread for the rare long jobs (the map's loop closure, the raceline fit), so
         that the cycle never waits for them (the car's runner); None: they run in the cycle
         (the simulator, whose clock waits).
+    map_after_command
+        A scan's cones go into the map after the cycle's command, in :meth:`after_command`
+        (the car's runner: the command leaves that much sooner, and the map's correction of it
+        is one scan older); False: before the scan's local plan, in :meth:`step`.
     """
 
     def __init__(
@@ -97,8 +101,11 @@ class Stack:
         lidar: LidarSettings,
         camera: CameraModel | None = None,
         executor: Executor | None = None,
+        map_after_command: bool = False,
     ) -> None:
         self.mission = mission
+        self._map_after_command = map_after_command
+        self._unmapped: list[tuple[ConeArray, Pose2D]] = []  # scans for after_command
         self.config = config
         self.estimation = EstimationStage(ekf)
         self.lidar = LidarStage(lidar, keep_band=camera is not None)
@@ -138,6 +145,7 @@ class Stack:
         self._dt = min(max(now_s - self._t, 1e-3), 0.1)
         self._t = now_s
         info = self.info = CycleInfo(stamp=now_s)
+        self.after_command()  # a runner that never called it loses no scan
         self._estimate(readings)
         for cloud in readings.lidar:
             self._on_scan(cloud)
@@ -186,10 +194,20 @@ class Stack:
         if out.band_odom is not None:
             self._band = out.band_odom
         self._tracks = out.tracks
-        self._map(out.detections, seen_at)
+        if self._map_after_command:
+            self._unmapped.append((out.detections, seen_at))
+        else:
+            self._map(out.detections, seen_at)
         trajectory = self.local.step(out.tracks, self._pose, self._local_context())
         if trajectory is not None:
             self._local, self._plan_t = trajectory, self._t
+
+    def after_command(self) -> None:
+        """With ``map_after_command``: the cycle's scans into the map, once its command is
+        out."""
+        scans, self._unmapped = self._unmapped, []
+        for cones, p in scans:
+            self._map(cones, p)
 
     def _map(self, cones: ConeArray, p: Pose2D) -> None:
         """The scan into the cone SLAM; lap 1's poses in map for the raceline."""

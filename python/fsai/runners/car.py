@@ -203,7 +203,7 @@ def _drive_car(link: CanLink, run, sensors, options, config, stop, mcap: McapLog
     ekf = ekf_settings(config, yaw, None)
     with ThreadPoolExecutor(1, "fsai-background", initializer=_background_priority) as background:
         stack = Stack(mission, config, ekf, lidar_settings(config), sensors.camera_model,
-                      executor=background)  # fmt: skip
+                      executor=background, map_after_command=True)  # fmt: skip
         stack.mission = GatedMission(mission, link.ai)  # type: ignore[assignment]
         run.stack = stack
         timed_stages(stack, run.latency)
@@ -289,6 +289,7 @@ class _Drive:
         command = stack.step(readings, now)
         self.run.latency.add("stack_cycle", time.perf_counter() - start)
         link.submit(_request(command, self.feed.speed_mps), clouds)
+        stack.after_command()  # the scan's cones into the map, the command already out
         self.mcap.write_cycle(now, None, stack.info, command)
         with link.lock:
             self.feed.after_cycle(now, stack)
