@@ -117,6 +117,8 @@ def test_doo_counted_once_per_cone_and_penalised() -> None:
     ref = Referee(track, "autocross")
     state = drive(ref, centre_loop(track), speed=10.0, laps=2.0, hook=knock)
     assert state.doo_count == 2 and state.cones_down == [3, 7]
+    xy = track.xy()
+    assert state.cones_down_xy == [tuple(xy[3]), tuple(xy[7])]  # where they stood, not moved to
     assert state.penalties_s == pytest.approx(4.0)
     assert state.result_time_s == pytest.approx(state.lap_times_s[0] + 4.0)
     assert len(ref.ground_truth.cones) == 4

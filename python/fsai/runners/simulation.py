@@ -167,7 +167,7 @@ def run(
         if log is not None:
             log.close()
         sim.close()
-    plot_trajectory(record, track, out / "trajectory.png")
+    plot_trajectory(record, track, out / "trajectory.png", report["cones_hit_xy"])
     plot_speed(record, out / "speed.png")
     write_report(report, out)
     report["out"] = str(out)

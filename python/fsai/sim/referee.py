@@ -70,6 +70,7 @@ class RefereeState:
     current_lap_time_s: float = 0.0
     doo_count: int = 0
     cones_down: list[int] = field(default_factory=list)
+    cones_down_xy: list[tuple[float, float]] = field(default_factory=list)  # where they stood
     off_course_count: int = 0
     off_course_now: bool = False
     penalties_s: float = 0.0
@@ -305,6 +306,8 @@ class Referee:
             if int(i) not in self._down:
                 self._down.add(int(i))
                 self.state.cones_down.append(int(i))
+                x, y = self._cones0[i]
+                self.state.cones_down_xy.append((float(x), float(y)))
         self.state.doo_count = len(self._down)
 
     def _judge_off_course(self, wheels: np.ndarray) -> None:

@@ -115,7 +115,7 @@ class WireRun:
         report["wire"] = {"as_states": self.as_states, "sent": self.sent,
                           "wire_rtf": sim_s / self.wall_s if self.wall_s > 0 else 0.0}  # fmt: skip
         out = self.opts.out
-        plot_trajectory(r, self.track, out / "trajectory.png")
+        plot_trajectory(r, self.track, out / "trajectory.png", report["cones_hit_xy"])
         plot_speed(r, out / "speed.png")
         write_report(report, out)
         (out / "wire.json").write_text(json.dumps(report["wire"], indent=2) + "\n")

@@ -21,8 +21,9 @@ CONE_COLOURS = {"blue": "#1f4fd8", "yellow": "#e8c400", "orange": "#ff7f0e",
                 "big_orange": "#d62728", "unknown": "#7f7f7f"}  # fmt: skip
 
 
-def plot_trajectory(record: RunRecord, track, path: Path) -> Path:
-    """The driven line coloured by speed over the cones; returns `path`."""
+def plot_trajectory(record: RunRecord, track, path: Path, knocked=()) -> Path:
+    """The driven line coloured by speed over the cones, the `knocked` ones ((x, y) where they
+    stood) crossed out; returns `path`."""
     a = record.arrays()
     fig, ax = plt.subplots(figsize=(8, 7), dpi=110)
     for colour, hex_colour in CONE_COLOURS.items():
@@ -30,6 +31,9 @@ def plot_trajectory(record: RunRecord, track, path: Path) -> Path:
         if len(xy):
             size = 30 if colour == "big_orange" else 14
             ax.scatter(xy[:, 0], xy[:, 1], s=size, c=hex_colour, marker="^", label=colour)
+    hit = np.asarray(knocked, dtype=np.float64).reshape(-1, 2)
+    if len(hit):
+        ax.scatter(hit[:, 0], hit[:, 1], s=60, c="red", marker="x", label="knocked")
     xyv = a["true"]
     if len(xyv) > 1:
         seg = np.stack([xyv[:-1, :2], xyv[1:, :2]], axis=1)

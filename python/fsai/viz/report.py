@@ -2,13 +2,14 @@
 
 report.json (schema version 1) holds at least: mission, track, seed, finished (bool),
 end_reason, laps (list of {"lap": n, "time_s": t}, the referee's), laps_target, stack_laps,
-cones_hit, off_course, penalties_s, total_time_s (the event's raw time: the sum of the
-completed laps), result_time_s (total plus penalties; null when not finished), mean_speed_mps
-and max_speed_mps (true speed while the event clock ran), max_lat_acc_mps2, loc_rmse_m and
-loc_max_m (EKF position against the true one), sim_time_s, wall_time_s, rtf,
-estimator_problems; with ``--can``, can (channel, as_states, as_transitions, final_as_state,
-fault, frames_sent, frames_decoded, bad_frames, bad_frames_by_reason). The inspections are not
-judged by the referee: their finished is the mission's own.
+cones_hit, cones_hit_xy (where each knocked cone stood, m), off_course, penalties_s,
+total_time_s (the event's raw time: the sum of the completed laps), result_time_s (total plus
+penalties; null when not finished), mean_speed_mps and max_speed_mps (true speed while the
+event clock ran), max_lat_acc_mps2, loc_rmse_m and loc_max_m (EKF position against the true
+one), sim_time_s, wall_time_s, rtf, estimator_problems; with ``--can``, can (channel,
+as_states, as_transitions, final_as_state, fault, frames_sent, frames_decoded, bad_frames,
+bad_frames_by_reason). The inspections are not judged by the referee: their finished is the
+mission's own.
 """
 
 from __future__ import annotations
@@ -103,6 +104,7 @@ def build_report(record: RunRecord, referee_state) -> dict:
         "laps_target": record.laps_target,
         "stack_laps": record.stack_laps,
         "cones_hit": int(referee_state.doo_count),
+        "cones_hit_xy": [[round(x, 2), round(y, 2)] for x, y in referee_state.cones_down_xy],
         "off_course": int(referee_state.off_course_count),
         "penalties_s": float(referee_state.penalties_s),
         "total_time_s": round(total, 3),
