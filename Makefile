@@ -68,8 +68,11 @@ ctest: install
 	PATH=$(CURDIR)/$(VENV)/bin:$$PATH cmake --build $(CPP_BUILD) -j$(JOBS)
 	PATH=$(CURDIR)/$(VENV)/bin:$$PATH ctest --test-dir $(CPP_BUILD) --output-on-failure -j$(JOBS)
 
+# The wall-clock runs (two processes in real time, needing both cores) first and in a process of
+# their own: at the end of the suite they fell behind the wall clock on this 2-core machine.
 pytest: install
-	$(PY) -m pytest
+	$(PY) -m pytest -m wall_clock
+	$(PY) -m pytest -m "not wall_clock"
 
 test: lint ctest pytest
 

@@ -21,20 +21,28 @@ from test_viz_mcap import read_log
 # outage would (1 m at 10 m/s: 100 ms). A quiet machine sends at most 20-30 ms late.
 _CONFIG = load_stack_config()
 STALL_MS = 1000.0 * _CONFIG.watchdog.pose_jump_m / _CONFIG.planning.local.profile.max_speed_mps
+ATTEMPTS = 3
 
 
 @pytest.fixture(scope="module")
 def wire_run(tmp_path_factory) -> WireOutcome:
-    """The run; once more if the simulator itself fell behind the wall clock by STALL_MS (a
-    shared machine's stall is a sensor outage to the stack, which then rightly stops)."""
-    first = run_on_the_wire(tmp_path_factory.mktemp("wire"))
-    report = json.loads((first.sim_dir / "report.json").read_text())
-    if report["wire"]["sent"]["send_late_ms_max"] <= STALL_MS:
-        return first
-    return run_on_the_wire(tmp_path_factory.mktemp("wire-again"))
+    """The run; again, up to ATTEMPTS, while the simulator itself fell behind the wall clock by
+    STALL_MS (a shared machine's stall is a sensor outage to the stack, which then rightly
+    stops); skipped, saying so, if it fell behind every time."""
+    late = []
+    for k in range(ATTEMPTS):
+        outcome = run_on_the_wire(tmp_path_factory.mktemp(f"wire{k}"))
+        report = json.loads((outcome.sim_dir / "report.json").read_text())
+        late.append(report["wire"]["sent"]["send_late_ms_max"])
+        if late[-1] <= STALL_MS:
+            return outcome
+    behind = ", ".join(f"{ms:.0f}" for ms in late)
+    pytest.skip(f"the machine could not hold real time: the simulator fell behind the wall "
+                f"clock by {behind} ms (limit {STALL_MS:g})")  # fmt: skip
 
 
 @pytest.mark.e2e
+@pytest.mark.wall_clock
 def test_the_car_s_runner_drives_the_wire_simulator_to_the_finish(wire_run) -> None:
     sim_dir, car_dir = wire_run.sim_dir, wire_run.car_dir
     sim_log, car_log = wire_run.sim_log, wire_run.car_log
@@ -52,6 +60,7 @@ def test_the_car_s_runner_drives_the_wire_simulator_to_the_finish(wire_run) -> N
 
 
 @pytest.mark.e2e
+@pytest.mark.wall_clock
 def test_the_car_s_run_records_its_drivers_and_latencies(wire_run) -> None:
     car_dir, car_log = wire_run.car_dir, wire_run.car_log
     car = json.loads((car_dir / "report.json").read_text())
