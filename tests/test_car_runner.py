@@ -31,6 +31,7 @@ from test_drivers_helios import synthetic_scan
 def test_the_pose_moves_to_a_scan_s_middle_at_its_own_velocity() -> None:
     pose = Pose2D(10.0, "odom", "base_link", 1.0, 2.0, math.pi / 2, vx=10.0, yaw_rate=0.5)
     assert pose_at(pose, 10.0) is pose
+    assert pose_at(pose, 10.0 + 1e-12) is pose  # a stamp's rounding is no motion
     back = pose_at(pose, 9.9)  # the scan's middle, 100 ms before the estimate
     assert back.stamp == 9.9 and back.yaw == pytest.approx(math.pi / 2 - 0.05)
     heading = math.pi / 2 - 0.025  # the arc's mean heading

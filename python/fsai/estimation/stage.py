@@ -46,12 +46,15 @@ class EstimationStage:
         return self.estimator.problems()
 
 
+SAME_TIME_S = 1e-6  # stamps this close are one time (their sums' rounding, not a motion)
+
+
 def pose_at(pose: Pose2D, stamp: float) -> Pose2D:
     """The pose moved to `stamp` at its own velocity (constant twist: the body's vx, vy and yaw
     rate), for a measurement a little older or newer than the estimate (a LiDAR scan completes
-    a turn, 100 ms, after its middle); the same object when the stamps agree."""
+    a turn, 100 ms, after its middle); the same object when the stamps agree to SAME_TIME_S."""
     dt = stamp - pose.stamp
-    if dt == 0.0:
+    if abs(dt) < SAME_TIME_S:
         return pose
     heading = pose.yaw + 0.5 * pose.yaw_rate * dt  # the arc's mean heading
     c, s = math.cos(heading), math.sin(heading)
