@@ -12,13 +12,16 @@ import pytest
 
 from fsai.config.stack import load_stack_config
 from fsai.mission import Phase, make_mission
-from fsai.msgs import VehicleCommand
+from fsai.mission.watchdog import Watchdog, WatchdogConfig, WatchdogInput
+from fsai.msgs import ImuSample, Pose2D, VehicleCommand
 from fsai.runners.options import RunOptions
 from fsai.runners.simulation import run, stack_for
 from fsai.sim.faults import Fault, FaultPlan, parse_fault
 from fsai.sim.simulator import SimConfig, Simulator
 from fsai.stack import Stack
 from fsai.track.track_io import load_track
+
+POSE = Pose2D(0.0, "odom", "base_link", 0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -30,6 +33,7 @@ class Drive:
     speeds: np.ndarray  # every cycle's
     cones_hit: int
     off_course: int
+    fault_at: float | None  # when the stack's fault came (s), None: none
 
 
 def _drive(faults: list[str], seconds: float, camera: bool = False) -> Drive:
@@ -42,15 +46,17 @@ def _drive(faults: list[str], seconds: float, camera: bool = False) -> Drive:
         sim.reset(track, seed=0)
         stack = stack_for(sim, track, make_mission("autocross"), load_stack_config([], overrides))
         command = VehicleCommand(0.0, 0.0, 30.0)
-        speeds = []
+        speeds, fault_at = [], None
         for _ in range(round(seconds / 0.01)):
             plant = plan.command(sim.time_s, command, math.degrees(sim.state.steering_rad))
             readings = plan.readings(sim.time_s + 0.01, sim.step(plant, 0.01))
             command = stack.step(readings, sim.time_s)
             speeds.append(sim.state.speed)
+            if fault_at is None and stack.fault is not None:
+                fault_at = sim.time_s
         ref = sim.referee_state
         return Drive(stack, sim.state.speed, np.asarray(speeds), ref.doo_count,
-                     ref.off_course_count)  # fmt: skip
+                     ref.off_course_count, fault_at)  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -98,6 +104,95 @@ def test_a_lost_sensor_in_a_run_brakes_the_car_to_rest_and_ends_the_run(
     assert report["cones_hit"] == 0 and report["off_course"] == 0
     if can is not None:
         assert report["can"]["final_as_state"] == "EMERGENCY_BRAKE"
+
+
+def _imu(stamp: float, accel: tuple, gyro: tuple) -> ImuSample:
+    return ImuSample(stamp, "imu_link", linear_acceleration=np.array(accel),
+                     angular_velocity=np.array(gyro))  # fmt: skip
+
+
+def test_the_watchdog_finds_a_frozen_imu_only_while_the_wheels_turn():
+    """10 samples in a row bit-identical (all six values) while the wheels turn: frozen. A MEMS
+    IMU's noise never does that; the same samples at rest, or one value changing, are no fault."""
+    rng = np.random.default_rng(0)
+    dog = Watchdog(WatchdogConfig(), [])
+
+    def check(t: float, wheel_speed: float) -> str | None:
+        return dog.check(WatchdogInput(t, POSE, Phase.DRIVE, t, 5.0, 5.0,
+                                       wheel_speed_mps=wheel_speed))  # fmt: skip
+
+    frozen = _imu(0.0, (2.0, 0.1, 9.81), (0.0, 0.0, 0.09))
+    for i in range(200):  # noisy samples, quantised as the PCAN-GPS's accelerations: no fault
+        a = np.round(np.array((2.0, 0.1, 9.81)) + rng.normal(0, 0.05, 3), 2)
+        dog.saw_imu([_imu(i * 0.01, tuple(a), (0.0, 0.0, 0.09 + rng.normal(0, 0.002)))])
+        assert check(i * 0.01, 6.0) is None
+    dog.saw_imu([replace(frozen, stamp=2.0 + i * 0.01) for i in range(30)])  # frozen, at rest
+    assert check(2.3, 0.1) is None and check(2.3, math.nan) is None
+    dog.saw_imu([_imu(2.31, (2.0, 0.1, 9.81), (0.0, 0.0, 0.0901))])  # the yaw rate alone moved
+    # the first of these differs from the one before, each of the next 9 is alike: not yet
+    dog.saw_imu([replace(frozen, stamp=2.32 + i * 0.01) for i in range(10)])
+    assert check(2.41, 6.0) is None
+    dog.saw_imu([replace(frozen, stamp=2.42)])  # the 10th alike
+    found = check(2.42, 6.0)
+    assert found == "imu frozen: 10 samples in a row alike while the wheels turn at 6.0 m/s"
+    dog.saw_imu([_imu(2.43, (1.0, 0.0, 9.8), (0.0, 0.0, 0.0))])
+    assert check(2.43, 6.0) == found  # latched
+
+
+def test_a_frozen_imu_brakes_the_car_to_rest_and_says_why():
+    """A frozen IMU still sends: not stale. Unchecked, the EKF integrated the frozen yaw rate and
+    acceleration (0.68 rad off in heading, 9.7 m/s for a car at 4 m/s 2 s in, the wheel speeds
+    gated out); the watchdog finds the repeated samples 0.1 s in and brakes."""
+    d = _drive(["imu_freeze@4:3"], 7.0)
+    fault = "imu frozen: 10 samples in a row alike while the wheels turn at "
+    assert d.stack.fault is not None and d.stack.fault.startswith(fault), d.stack.fault
+    assert d.fault_at == pytest.approx(4.10, abs=0.015)  # 10 frozen samples at 100 Hz
+    assert d.stack.mission.phase is Phase.ABORTED
+    assert d.speeds[400] > 3.0 and d.speed < 0.05  # driving when it froze, then at rest
+    assert d.cones_hit == 0 and d.off_course == 0
+
+
+def test_a_frozen_imu_over_the_bus_ends_in_the_emergency_brake(tmp_path):
+    """Over CAN the frozen samples go through the PCAN-GPS frames as they are: the stack's
+    fault, passed on by the AI, the VCU's emergency brake 0.1 s into it (driving from 6 s)."""
+    opts = RunOptions(mission="autocross", sensors=("lidar",), can="virtual",
+                      faults=("imu_freeze@9",), max_time_s=5.0)  # fmt: skip
+    report = run(opts, load_stack_config(), tmp_path, progress=False)
+    assert report["end_reason"].startswith("CAN: stack: imu frozen: 10 samples"), report
+    assert report["can"]["final_as_state"] == "EMERGENCY_BRAKE"
+    brake = [x for x in report["can"]["as_transitions"] if x["to"] == "EMERGENCY_BRAKE"]
+    assert len(brake) == 1 and 9.09 <= brake[0]["t_s"] <= 9.15, brake
+    assert report["max_speed_mps"] > 5.0 and report["sim_time_s"] < 10.5
+    assert report["cones_hit"] == 0 and report["off_course"] == 0
+
+
+def test_a_can_delay_under_the_vcu_silence_limit_keeps_the_car_driving(tmp_path):
+    """30 ms late both ways: the AI's gap between VCU2AI_Status frames at the onset is the delay
+    and one 10 ms VCU period, 40 ms, under its 50 ms limit; the car drives on (to the time limit,
+    3 s past the fault)."""
+    opts = RunOptions(mission="autocross", sensors=("lidar",), can="virtual",
+                      faults=("can_delay@8=0.03",), max_time_s=5.0)  # fmt: skip
+    report = run(opts, load_stack_config(), tmp_path, progress=False)
+    assert report["end_reason"] == "time limit of 11 s reached", report["end_reason"]
+    assert report["can"]["fault"] is None and report["can"]["final_as_state"] == "AS_DRIVING"
+    assert [x["to"] for x in report["can"]["as_transitions"]] == ["AS_READY", "AS_DRIVING"]
+    assert report["max_speed_mps"] > 7.0  # it sped up through the fault
+    assert report["cones_hit"] == 0 and report["off_course"] == 0
+
+
+def test_a_can_delay_over_the_vcu_silence_limit_brakes_with_the_ai_s_estop(tmp_path):
+    """80 ms late: at the onset no VCU2AI_Status arrives for 80 ms; the AI trips at 60 ms (its
+    50 ms limit, checked each 10 ms cycle) and asks for the e-stop, which reaches the VCU 80 ms
+    late: its emergency brake about 8.15 s."""
+    opts = RunOptions(mission="autocross", sensors=("lidar",), can="virtual",
+                      faults=("can_delay@8=0.08",), max_time_s=5.0)  # fmt: skip
+    report = run(opts, load_stack_config(), tmp_path, progress=False)
+    assert report["end_reason"].startswith("CAN: VCU silent for 0.060 s in AS_DRIVING"), report
+    assert report["can"]["final_as_state"] == "EMERGENCY_BRAKE"
+    brake = [x for x in report["can"]["as_transitions"] if x["to"] == "EMERGENCY_BRAKE"]
+    assert len(brake) == 1 and 8.14 <= brake[0]["t_s"] <= 8.2, brake
+    assert report["max_speed_mps"] > 3.0 and report["sim_time_s"] < 9.0  # at rest within 1 s
+    assert report["cones_hit"] == 0 and report["off_course"] == 0
 
 
 @pytest.mark.parametrize("fault", ["lidar_drop@4:0.3", "imu_bias@4=0.03", "gnss_outage@4:0.5"])

@@ -108,6 +108,7 @@ class Stack:
         self._unmapped: list[tuple[ConeArray, Pose2D]] = []  # scans for after_command
         self.config = config
         self.estimation = EstimationStage(ekf)
+        self._tyre_radius_m = ekf.ekf.vehicle.tyre_radius_m
         self.lidar = LidarStage(lidar, keep_band=camera is not None)
         self._base_T_lidar = lidar.base_T_lidar
         self.camera: CameraConeStage | None = None
@@ -134,6 +135,7 @@ class Stack:
         self._plan_t = -1.0  # when the stack last had a fresh path
         self._last_output = ControlOutput(VehicleCommand())  # the controller's, last cycle
         self._steering_measured_rad = math.nan  # the VCU's latest report
+        self._wheel_speed_mps = math.nan  # the latest wheel speeds' mean
 
     @property
     def fault(self) -> str | None:
@@ -159,7 +161,7 @@ class Stack:
         fault = self.watchdog.check(WatchdogInput(
             now_s, pose, self.mission.phase, self._plan_t, last.target_speed_mps, speed,
             last.command.axle_torque_nm, math.radians(last.command.steering_deg),
-            self._steering_measured_rad))  # fmt: skip
+            self._steering_measured_rad, self._wheel_speed_mps))  # fmt: skip
         if fault is not None:
             self.mission.abort()
         ready = pose is not None and self.local.path is not None and fault is None
@@ -176,9 +178,13 @@ class Stack:
                                ("wheels", readings.wheels)):  # fmt: skip
             if messages:
                 self.watchdog.saw(name, messages[-1].stamp)
+        self.watchdog.saw_imu(readings.imu)
         self._pose = self.estimation.step(readings.imu, readings.gnss, readings.wheels)
         if readings.wheels:
-            self._steering_measured_rad = readings.wheels[-1].steering_angle_rad
+            w = readings.wheels[-1]
+            self._steering_measured_rad = w.steering_angle_rad
+            rpm = float(np.mean(np.asarray(w.rpm, dtype=float)))
+            self._wheel_speed_mps = rpm * 2.0 * math.pi / 60.0 * self._tyre_radius_m
 
     def _on_scan(self, cloud: PointCloud) -> None:
         """The scan placed by the pose of its middle (the estimate moved to it), its points

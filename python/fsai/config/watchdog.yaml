@@ -5,6 +5,10 @@ lidar_stale_s: 0.5
 wheels_stale_s: 0.5
 gnss_stale_s: 1.0
 camera_stale_s: 0.5  # no stereo pair for this long (with the camera)
+# A MEMS IMU's noise never repeats all six values for long: this many samples in a row, each
+# bit-identical to the one before, while the wheels turn (above moving_mps), mean the IMU is
+# frozen (its samples still arrive: not stale). 10: 0.1 s at 100 Hz.
+imu_frozen_samples: 10
 no_path_s: 0.5  # driving without a fresh path for longer
 estimator_start_s: 2.0  # the EKF must have started (a good GNSS fix) by then
 stuck_s: 5.0  # meant to drive but at rest this long: the car is stuck

@@ -1,10 +1,12 @@
 """The stack's watchdog: it stops the car when the stack cannot go on.
 
 Faults, each latched with its reason: a sensor stale for longer than its limit (no message for
-that long), the estimator not started by ``estimator_start_s`` (no good GNSS fix) or giving
-non-finite values, no fresh path for longer than ``no_path_s`` while driving, the car at rest for
-``stuck_s`` while it is meant to drive (a target speed above ``wants_to_move_mps``, or drive
-torque asked for). The stack then aborts the mission: brake to rest.
+that long), the IMU frozen (``imu_frozen_samples`` samples in a row each bit-identical to the
+one before, all six values, while the wheels turn), the estimator not started by
+``estimator_start_s`` (no good GNSS fix) or giving non-finite values, no fresh path for longer
+than ``no_path_s`` while driving, the car at rest for ``stuck_s`` while it is meant to drive (a
+target speed above ``wants_to_move_mps``, or drive torque asked for). The stack then aborts the
+mission: brake to rest.
 """
 
 from __future__ import annotations
@@ -13,9 +15,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from fsai.config.checks import non_negative, positive
 from fsai.mission.base import Phase
-from fsai.msgs import Pose2D
+from fsai.msgs import ImuSample, Pose2D
 
 SENSORS = ("imu", "lidar", "wheels", "gnss", "camera")
 
@@ -29,6 +33,11 @@ class WatchdogConfig:
     wheels_stale_s: float = 0.5
     gnss_stale_s: float = 1.0
     camera_stale_s: float = 0.5
+    # A MEMS IMU's noise (some LSBs on every axis, more while the car moves) never gives the
+    # same accelerations and rates twice in a row for long: this many samples in a row, each
+    # bit-identical to the one before, while the wheels turn (faster than moving_mps), mean the
+    # IMU is frozen (its samples still arrive, so it is not stale). 10: 0.1 s at 100 Hz.
+    imu_frozen_samples: int = 10
     no_path_s: float = 0.5  # driving without a fresh path for longer stops the car
     estimator_start_s: float = 2.0  # the EKF must have started by then
     stuck_s: float = 5.0  # wanting to move but at rest this long: the car is stuck
@@ -48,7 +57,7 @@ class WatchdogConfig:
 
     def __post_init__(self) -> None:
         positive(self, *(f"{s}_stale_s" for s in SENSORS), "no_path_s", "estimator_start_s",
-                 "stuck_s")  # fmt: skip
+                 "stuck_s", "imu_frozen_samples")  # fmt: skip
         non_negative(self, "moving_mps", "wants_to_move_mps")
         positive(self, "steering_error_rad", "steering_error_s", "pose_jump_m",
                  "pose_jump_sigmas")  # fmt: skip
@@ -67,6 +76,7 @@ class WatchdogInput:
     drive_torque_nm: float = 0.0  # the last cycle's command
     steering_request_rad: float = 0.0  # the last cycle's command
     steering_measured_rad: float = math.nan  # the VCU's latest report (NaN: none yet)
+    wheel_speed_mps: float = math.nan  # the latest wheel speeds' mean (NaN: none yet)
 
 
 class Watchdog:
@@ -84,11 +94,22 @@ class Watchdog:
         self._still_since: float | None = None
         self._steer_off_since: float | None = None
         self._last_pose = None
+        self._imu_values: tuple[float, ...] | None = None  # the last IMU sample's six values
+        self._imu_repeats = 0  # samples in a row bit-identical to the one before
 
     def saw(self, sensor: str, stamp: float) -> None:
         """A message of `sensor` stamped `stamp` arrived."""
         if sensor in self._limits:
             self._last[sensor] = stamp
+
+    def saw_imu(self, samples: Sequence[ImuSample]) -> None:
+        """The IMU's samples, in order: counts those bit-identical to the one before (a NaN,
+        never equal, counts as a change)."""
+        for s in samples:
+            values = (*np.asarray(s.linear_acceleration, dtype=float).tolist(),
+                      *np.asarray(s.angular_velocity, dtype=float).tolist())  # fmt: skip
+            self._imu_repeats = self._imu_repeats + 1 if values == self._imu_values else 0
+            self._imu_values = values
 
     def check(self, inp: WatchdogInput) -> str | None:
         """The fault, if the stack cannot go on (it stays once found). The limits count from
@@ -106,6 +127,9 @@ class Watchdog:
             last = self._last.get(name, self._start)
             if t - last > limit:
                 return f"{name} stale: nothing for {t - last:.2f} s"
+        if self._imu_repeats >= cfg.imu_frozen_samples and inp.wheel_speed_mps > cfg.moving_mps:
+            return (f"imu frozen: {self._imu_repeats} samples in a row alike while the wheels "
+                    f"turn at {inp.wheel_speed_mps:.1f} m/s")  # fmt: skip
         p = inp.pose
         if p is None:
             if t - self._start > cfg.estimator_start_s:
