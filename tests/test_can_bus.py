@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import threading
 import time
 
 import can
@@ -12,7 +14,7 @@ from fsai.can.bus import VcuNotHeardError, open_bus, receive_all, socketcan_avai
 from fsai.can.codec import Codec
 from fsai.can.config import ConfigError, WatchdogConfig, load_can_config
 from fsai.can.monitor import format_frame, main
-from fsai.can.runner import RealTimeRunner
+from fsai.can.runner import NICE, RealTimeRunner
 from fsai.can.watchdog import Watchdog
 
 VCAN_PROBLEM = socketcan_available("vcan0")
@@ -73,6 +75,29 @@ def test_runner_sends_the_five_messages_each_cycle() -> None:
     assert {m.arbitration_id for m in got} == set(range(0x510, 0x515))
     a.shutdown()
     b.shutdown()
+
+
+def test_the_runner_s_thread_asks_for_a_higher_priority() -> None:
+    """Its nice value is NICE where the OS allows (root, as in CI), else the process's."""
+
+    class Probe:
+        def __init__(self) -> None:
+            self.nice: list[int] = []
+
+        def step(self, _now_s: float, _frames: object) -> list:
+            self.nice.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+            return []
+
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    bus = open_bus("virtual:t6")
+    probe = Probe()
+    runner = RealTimeRunner(bus, probe, period_s=0.01).start()
+    time.sleep(0.05)
+    stats = runner.stop()
+    bus.shutdown()
+    assert probe.nice and set(probe.nice) == {NICE if stats.priority_raised else before}
+    assert stats.priority_raised == (os.geteuid() == 0 or before <= NICE)
+    assert os.getpriority(os.PRIO_PROCESS, 0) == before  # the main thread's is left alone
 
 
 def test_monitor_decodes_with_dbc_names(capsys) -> None:

@@ -11,7 +11,9 @@ import socket
 import struct
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -21,8 +23,8 @@ from fsai.drivers import pcap
 from fsai.drivers.helios import HeliosConfig, HeliosDriver, UdpReceiver
 from fsai.msgs import PointCloud
 from fsai.sim.lidar_sensor import LidarSensor
-from fsai.sim.synthetic_lidar import LidarModel
-from fsai.sim.wire_lidar import HeliosEncoder, WirePacket
+from fsai.sim.synthetic_lidar import LidarModel, SweepMotion
+from fsai.sim.wire_lidar import HeliosEncoder, LidarSweep, WirePacket
 from fsai.sim.world import World
 from fsai.track.layout import Pose, Track, TrackCone
 
@@ -163,6 +165,53 @@ def test_a_simulated_scan_decodes_back_and_times_follow_the_spin() -> None:
     np.testing.assert_allclose(times[:, 0], np.arange(16)[::-1] * 1.73e-6, atol=1e-7)
     later = np.array([55.56e-6, 2 * 55.56e-6]) + 7 * 1.73e-6  # ring 8 is laser 7
     np.testing.assert_allclose(times[8, [-1, -2]], later, atol=1e-6)
+
+
+class _RecordingScanner:
+    """Gives one fixed scan and records each cast: the step's time and the sweep's motion."""
+
+    def __init__(self, scan: PointCloud) -> None:
+        self.points = scan.points
+        self.casts: list[tuple[float, SweepMotion]] = []
+        self.t = 0.0
+
+    def scan(self, base_pose, stamp=0.0, reference=False, rays=None, motion=None):
+        self.casts.append((self.t, motion))
+        return PointCloud(stamp=stamp, frame_id="lidar_link", points=self.points), None
+
+
+def _sweep(scanner: _RecordingScanner, steps: int, step_s: float = 0.01) -> list[WirePacket]:
+    sweep = LidarSweep(scanner, HeliosEncoder(split_azimuth_deg=180.0), step_s / 2)
+    car = SimpleNamespace(x=1.0, y=2.0, yaw=0.3, vx=8.0, vy=0.2, yaw_rate=0.7)
+    packets = []
+    for k in range(steps + 1):  # from the start (t = 0), as the wire's loop
+        scanner.t = k * step_s
+        packets += sweep.step(car, scanner.t, epoch=1000.0)
+    return packets
+
+
+def test_a_sweep_sends_each_turn_s_packets_at_their_firing_times() -> None:
+    scan = synthetic_scan()
+    swept = _sweep(_RecordingScanner(scan), steps=30)  # to 0.3 s: four turns begun
+    whole = HeliosEncoder(split_azimuth_deg=180.0)
+    expected = [p for k in range(4) for p in whole.encode(replace(scan, stamp=1000.0 + 0.1 * k))]
+    assert len(swept) == 4 * 75 + 1  # and a DIFOP packet
+    for got, want in zip(swept, expected, strict=True):
+        assert (got.port, got.payload) == (want.port, want.payload)
+        assert got.stamp == pytest.approx(want.stamp, abs=1e-9)
+
+
+def test_a_sweep_moves_each_column_on_to_its_firing_time() -> None:
+    scanner = _RecordingScanner(synthetic_scan())
+    _sweep(scanner, steps=25)
+    period = 1.0 / 18000.0  # 1800 firings a 100 ms turn
+    firing_columns = HeliosEncoder(split_azimuth_deg=180.0).firing_columns()
+    assert [round(t, 6) for t, _ in scanner.casts] == [0.0, 0.1, 0.2]  # each turn as it starts
+    for turn, (t, motion) in enumerate(scanner.casts):
+        assert (motion.vx, motion.vy, motion.yaw_rate) == (8.0, 0.2, 0.7)
+        firing_times = motion.column_times_s[firing_columns] + (t - 0.1 * turn)
+        np.testing.assert_allclose(firing_times, np.arange(1800) * period, atol=1e-9)
+    assert firing_columns[0] == 900  # the turn starts behind the car (azimuth 180 deg)
 
 
 def test_the_default_config_adds_the_real_sensor_s_lens_and_firing_offsets() -> None:

@@ -101,6 +101,36 @@ def test_fast_scan_equals_full_raytest_scan(fsg_world: World, pose: Pose) -> Non
     np.testing.assert_allclose(fast_r[hit], full_r[hit], atol=1e-3)
 
 
+def test_a_sweep_casts_each_column_from_where_the_car_is_when_it_fires() -> None:
+    """Cast as the sensor sweeps (10 m/s, turning at 0.8 rad/s), each column's returns are those
+    of the car stood at the column's time: the padded bounding spheres miss no cone."""
+    pose = Pose(-2.0, 0.0, 0.0)
+    motion = syn.SweepMotion(10.0, 0.3, 0.8, np.arange(1800) / 18000.0)
+    with World(_fsg_track()) as world:
+        world.step_physics(0.1)
+        world.set_car_pose(pose.x, pose.y, pose.yaw)
+        sensor = LidarSensor(world, config=EXACT)
+        swept_r, swept_l = sensor.true_ranges(pose, motion=motion)
+        still_r, _ = sensor.true_ranges(pose)
+        cone_columns = np.unique(np.flatnonzero(swept_l >= 0) % 1800)
+        assert len(cone_columns) > 40
+        columns = np.union1d(cone_columns[::2], np.arange(0, 1800, 90))
+        for column in columns:
+            dx, dy, dyaw = motion.offsets(motion.column_times_s[column])
+            there = Pose(pose.x + dx, pose.y + dy, pose.yaw + dyaw)  # pose.yaw is 0
+            world.set_car_pose(there.x, there.y, there.yaw)
+            rays = np.arange(16) * 1800 + column
+            r, lab = sensor.true_ranges(there, rays)
+            np.testing.assert_array_equal(lab, swept_l[rays])
+            hit = np.isfinite(r)
+            np.testing.assert_array_equal(np.isfinite(swept_r[rays]), hit)
+            np.testing.assert_allclose(swept_r[rays][hit], r[hit], atol=1e-6)
+    moved = np.isfinite(swept_r) & np.isfinite(still_r) & (swept_l >= 0)
+    assert np.max(np.abs(swept_r[moved] - still_r[moved])) > 0.3  # the sweep's distortion
+    with pytest.raises(ValueError, match="reference scan casts every ray from one pose"):
+        sensor.scan(pose, reference=True, motion=motion)
+
+
 def test_noise_dropout_and_stripe_intensity(fsg_world: World) -> None:
     pose = Pose(0.0, 0.0, 0.0)
     fsg_world.set_car_pose(0.0, 0.0, 0.0)

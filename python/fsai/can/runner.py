@@ -4,12 +4,15 @@ A node is anything with ``step(now_s, frames) -> frames`` (:class:`~fsai.can.ai_
 a VCU emulator wrapped with its car state). The runner's thread wakes on an absolute schedule
 (``t0 + k * period``, so errors never accumulate), reads every waiting frame, steps the node and
 sends what it returns. It records how late each wake-up was (jitter), the achieved rate and the
-thread's CPU time.
+thread's CPU time. The thread asks the OS for a higher priority than the process's other work
+(``NICE``: as root or with CAP_SYS_NICE; where refused it runs at the default), so that a busy
+machine delays its 10 ms cycle less: the VCU declares the AI lost after 100 ms without it.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -22,6 +25,9 @@ import numpy as np
 from fsai.can.bus import receive_all
 
 log = logging.getLogger(__name__)
+
+
+NICE = -10  # the cycle thread's nice value: CFS gives it about 10x a default thread's share
 
 
 class Node(Protocol):
@@ -42,6 +48,7 @@ class RunnerStats:
     send_errors: int = 0
     step_errors: int = 0
     overruns: int = 0  # whole periods skipped (a cycle that overran them)
+    priority_raised: bool = False  # whether the OS took NICE for the thread
 
     @property
     def loop_hz(self) -> float:
@@ -104,6 +111,7 @@ class RealTimeRunner:
 
     def _run(self) -> None:
         stats, period = self.stats, self.period_s
+        stats.priority_raised = _raise_priority()
         t0 = time.monotonic()
         cpu0 = time.thread_time()
         k = 0
@@ -143,3 +151,12 @@ class RealTimeRunner:
             self._stop.wait(left - self.spin_s)
         while time.monotonic() < due and not self._stop.is_set():
             pass
+
+
+def _raise_priority() -> bool:
+    """The calling thread's nice value set to NICE; whether the OS allowed it."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), NICE)
+    except (OSError, AttributeError):  # not permitted, or not Linux
+        return False
+    return True

@@ -17,7 +17,7 @@ Ray order is ring-major, as in ``synthetic_lidar``: row ``i`` is ring ``i // n_a
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import pybullet as p
@@ -26,13 +26,16 @@ from fsai.cones import LARGE_CONE, SMALL_CONE
 from fsai.frames import load_frames_config
 from fsai.msgs import PointCloud
 from fsai.sim.sensor_config import LidarSensorConfig
-from fsai.sim.synthetic_lidar import LidarModel
-from fsai.sim.world import World
+from fsai.sim.synthetic_lidar import LidarModel, SweepMotion
+from fsai.sim.world import RAYS_WITHOUT_CAR, World
 
 LABEL_GROUND = -1
 LABEL_CAR = -2
 LABEL_NONE = -3
 LABEL_OTHER = -4
+
+
+SWEEP_SECTOR_S = 0.01  # a sweep's candidate rays are found a sector of this long at a time
 
 
 class PlanarPose(Protocol):
@@ -50,6 +53,22 @@ def world_from_base(pose: PlanarPose) -> np.ndarray:
     transform[:2, :2] = ((c, -s), (s, c))
     transform[:2, 3] = (pose.x, pose.y)
     return transform
+
+
+class _At(NamedTuple):
+    x: float
+    y: float
+    yaw: float
+
+
+def _spans_meet(lo: np.ndarray, hi: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """Whether each span of columns lo..hi (mod the columns' count; shorter than a turn) holds
+    a column of the mask ``columns``."""
+    n = len(columns)
+    count = np.concatenate([[0], np.cumsum(np.tile(columns, 2))])
+    start = lo % n
+    stop = np.clip(start + (hi - lo) + 1, start, 2 * n)
+    return count[stop] > count[start]
 
 
 def box_ray_ranges(
@@ -116,12 +135,37 @@ class LidarSensor:
     # geometry
     # ---------------------------------------------------------------------------------------
 
-    def _pose(self, base_pose: PlanarPose) -> tuple[np.ndarray, np.ndarray]:
-        """Sensor pose world_T_lidar (4x4) and the rays' unit directions in the world (N, 3)."""
+    def _pose(
+        self, base_pose: PlanarPose, rays: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Sensor pose world_T_lidar (4x4) and the rays' (or the rays ``rays``') unit directions
+        in the world (N, 3)."""
         wtb = world_from_base(base_pose)
         wtl = wtb @ self.mount
-        dirs = self._dirs_base @ wtb[:3, :3].T
-        return wtl, dirs
+        dirs_base = self._dirs_base if rays is None else self._dirs_base[rays]
+        return wtl, dirs_base @ wtb[:3, :3].T
+
+    def _moved(
+        self, base_pose: PlanarPose, dx: np.ndarray, dy: np.ndarray, dyaw: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """base_link's x, y, yaw in the world after moving (dx, dy, in its own axes; dyaw)."""
+        c0, s0 = math.cos(base_pose.yaw), math.sin(base_pose.yaw)
+        x, y = base_pose.x + c0 * dx - s0 * dy, base_pose.y + s0 * dx + c0 * dy
+        return x, y, base_pose.yaw + dyaw
+
+    def _ray_poses(
+        self, base_pose: PlanarPose, motion: SweepMotion, rays: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each ray's origin and unit direction in the world (N, 3), the car moved on by
+        ``motion`` to the time of the ray's column."""
+        times = motion.column_times_s[rays % self.n_cols]
+        x, y, yaw = self._moved(base_pose, *motion.offsets(times))
+        c, s = np.cos(yaw), np.sin(yaw)
+        m, d = self.mount[:3, 3], self._dirs_base[rays]
+        origins = np.column_stack([x + c * m[0] - s * m[1], y + s * m[0] + c * m[1],
+                                   np.full(len(rays), m[2])])  # fmt: skip
+        dirs = np.column_stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1], d[:, 2]])
+        return origins, dirs
 
     def _ground_ranges(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         with np.errstate(divide="ignore"):
@@ -145,14 +189,9 @@ class LidarSensor:
         t[idx] = box_ray_ranges(origin, dirs[idx], centre, rot, half)
         return t
 
-    def _candidates(self, wtl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Rays that may meet a body other than the ground and the car, and their cut-off range.
-
-        Returns
-        -------
-        idx : int array of ray indices.
-        t_far : float array, the far side of the farthest bounding sphere on each ray.
-        """
+    def _body_spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding spheres of the bodies other than the ground and the car (from their AABBs,
+        padded by ``bound_margin_m``): centres (B, 3) in the world and radii (B,)."""
         cid = self.world.client
         skip = {self.world.ground_id, self.world.car_id}
         lows, highs = [], []
@@ -163,16 +202,75 @@ class LidarSensor:
             lo, hi = p.getAABB(body_id, physicsClientId=cid)
             lows.append(lo)
             highs.append(hi)
-        if not lows:
-            return np.zeros(0, dtype=int), np.zeros(0)
+        lo, hi = np.asarray(lows).reshape(-1, 3), np.asarray(highs).reshape(-1, 3)
+        return (lo + hi) / 2.0, np.linalg.norm(hi - lo, axis=1) / 2.0 + self.config.bound_margin_m
+
+    def _candidates(self, wtl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rays that may meet a body other than the ground and the car, and their cut-off range.
+
+        Returns
+        -------
+        idx : int array of ray indices.
+        t_far : float array, the far side of the farthest bounding sphere on each ray.
+        """
         far = np.zeros((self.n_rings, self.n_cols))
-        lo, hi = np.asarray(lows), np.asarray(highs)
-        centre_w = (lo + hi) / 2.0
-        radius = np.linalg.norm(hi - lo, axis=1) / 2.0 + self.config.bound_margin_m
-        rel = (centre_w - wtl[:3, 3]) @ wtl[:3, :3]  # centres in lidar_link
+        self._mark(far, wtl, *self._body_spheres())
+        flat = far.reshape(-1)
+        idx = np.flatnonzero(flat > 0.0)
+        return idx, flat[idx]
+
+    def _sweep_candidates(
+        self, base_pose: PlanarPose, motion: SweepMotion
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The candidates of a sweep: the turn cut into sectors of SWEEP_SECTOR_S, each sector's
+        columns marked from the sensor's pose at the sector's middle, the spheres grown by the
+        sensor's travel within the sector (a ray from a moved origin that meets a sphere meets,
+        from the unmoved one, the sphere grown by the travel) and their spans by its turn."""
+        centres, radii = self._body_spheres()
+        times = motion.column_times_s
+        count = max(1, math.ceil((times.max() - times.min()) / SWEEP_SECTOR_S))
+        sector = np.minimum(((times - times.min()) / SWEEP_SECTOR_S).astype(int), count - 1)
+        order = np.argsort(sector, kind="stable")
+        starts = np.searchsorted(sector[order], np.arange(count + 1))
+        origins, _ = self._ray_poses(base_pose, motion, np.arange(self.n_cols))  # by column
+        far = np.zeros((self.n_rings, self.n_cols))
+        part = np.empty_like(far)
+        for k in range(count):
+            columns = order[starts[k] : starts[k + 1]]
+            if len(columns) == 0:
+                continue
+            middle = 0.5 * (times[columns].min() + times[columns].max())
+            moved = self._moved(base_pose, *motion.offsets(np.array([middle])))
+            wtl = world_from_base(_At(*(float(v[0]) for v in moved))) @ self.mount
+            travel = float(np.max(np.linalg.norm(origins[columns] - wtl[:3, 3], axis=1)))
+            turn = float(np.max(np.abs(motion.yaw_rate * (times[columns] - middle))))
+            mask = np.zeros(self.n_cols, dtype=bool)
+            mask[columns] = True
+            part.fill(0.0)
+            self._mark(part, wtl, centres, radii + travel, turn, mask)
+            far[:, columns] = part[:, columns]
+        flat = far.reshape(-1)
+        idx = np.flatnonzero(flat > 0.0)
+        return idx, flat[idx]
+
+    def _mark(
+        self,
+        far: np.ndarray,
+        wtl: np.ndarray,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        pad_rad: float = 0.0,
+        columns: np.ndarray | None = None,
+    ) -> None:
+        """Marks in ``far`` (rings x columns) the far side of each sphere on the rays from the
+        sensor at ``wtl`` that may meet it, their spans widened by ``pad_rad``; with
+        ``columns`` (a mask), only the spheres whose span holds one of them."""
+        if len(radii) == 0:
+            return
+        rel = (centres - wtl[:3, 3]) @ wtl[:3, :3]  # centres in lidar_link
         dist = np.linalg.norm(rel, axis=1)
-        keep = dist - radius < self.model.max_range_m
-        rel, dist, radius = rel[keep], dist[keep], radius[keep]
+        keep = dist - radii < self.model.max_range_m
+        rel, dist, radius = rel[keep], dist[keep], radii[keep]
         inside = dist <= radius
         sin_a = np.minimum(radius / np.maximum(dist, 1e-9), 1.0)
         alpha = np.arcsin(sin_a)
@@ -183,11 +281,17 @@ class LidarSensor:
         pole = inside | (np.abs(el) + alpha >= math.pi / 2.0 - 1e-6)
         cos_lat = np.cos(np.minimum(np.abs(el) + alpha, math.pi / 2.0 - 1e-6))
         beta = np.where(pole, math.pi, np.arcsin(np.minimum(sin_a / cos_lat, 1.0)))
+        if pad_rad > 0.0:
+            beta = np.where(pole, beta, beta + pad_rad)
         col_lo = np.ceil((az - beta) / self._az_step).astype(int)
         col_hi = np.floor((az + beta) / self._az_step).astype(int)
         t_end = dist + radius
         n = self.n_cols
-        for k in range(len(dist)):
+        bodies = range(len(dist))
+        if columns is not None:
+            whole = pole | (col_hi - col_lo + 1 >= n)
+            bodies = np.flatnonzero(whole | _spans_meet(col_lo, col_hi, columns))
+        for k in bodies:
             r0, r1 = (0, self.n_rings) if inside[k] else (int(ring_lo[k]), int(ring_hi[k]))
             if r0 >= r1:
                 continue
@@ -203,22 +307,26 @@ class LidarSensor:
             for a, b in spans:
                 block = far[r0:r1, a:b]
                 np.maximum(block, t_end[k], out=block)
-        flat = far.reshape(-1)
-        idx = np.flatnonzero(flat > 0.0)
-        return idx, flat[idx]
 
-    def _ray_test(self, origin: np.ndarray, to: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """pybullet ray tests from one origin; body ids (-1 none) and hit fractions."""
+    def _ray_test(
+        self, origin: np.ndarray, to: np.ndarray, with_car: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """pybullet ray tests from one origin (3,) or one a ray (N, 3); body ids (-1 none) and
+        hit fractions. ``with_car=False`` passes over the car's body (a sweep's rays, from
+        where the car will be, would meet it where it is)."""
         cfg, cid = self.config, self.world.client
+        mask = {} if with_car else {"collisionFilterMask": RAYS_WITHOUT_CAR}
         n = len(to)
         bodies = np.full(n, -1, dtype=np.int64)
         fractions = np.ones(n)
+        starts = np.broadcast_to(origin, to.shape)  # one origin, or one a ray
         for s in range(0, n, cfg.ray_batch_max):
             chunk = to[s : s + cfg.ray_batch_max]
-            start = np.ascontiguousarray(np.broadcast_to(origin, chunk.shape))
+            start = np.ascontiguousarray(starts[s : s + cfg.ray_batch_max])
             res = p.rayTestBatch(
-                start, np.ascontiguousarray(chunk), numThreads=cfg.ray_threads, physicsClientId=cid
-            )
+                start, np.ascontiguousarray(chunk), numThreads=cfg.ray_threads,
+                physicsClientId=cid, **mask,
+            )  # fmt: skip
             bodies[s : s + len(chunk)] = [r[0] for r in res]
             fractions[s : s + len(chunk)] = [r[2] for r in res]
         return bodies, fractions
@@ -227,9 +335,17 @@ class LidarSensor:
     # scans
     # ---------------------------------------------------------------------------------------
 
-    def true_ranges(self, base_pose: PlanarPose) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free ranges (inf: no return) and labels of every ray, by the fast method."""
-        wtl, dirs = self._pose(base_pose)
+    def true_ranges(
+        self,
+        base_pose: PlanarPose,
+        rays: np.ndarray | None = None,
+        motion: SweepMotion | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free ranges (inf: no return) and labels of every ray (or of the ray indices
+        ``rays``, in their order), by the fast method; with ``motion``, each ray cast from the
+        sensor moved on to its column's time. The ground (flat, level) and the car's body
+        (rigid with the sensor) are the same from every such pose."""
+        wtl, dirs = self._pose(base_pose, rays)
         origin = wtl[:3, 3]
         ranges = self._ground_ranges(origin, dirs)
         labels = np.where(np.isfinite(ranges), LABEL_GROUND, LABEL_NONE).astype(np.int32)
@@ -237,12 +353,25 @@ class LidarSensor:
         closer = t_car < ranges
         ranges[closer] = t_car[closer]
         labels[closer] = LABEL_CAR
-        idx, t_far = self._candidates(wtl)
+        if motion is None:
+            idx, t_far = self._candidates(wtl)
+        else:
+            idx, t_far = self._sweep_candidates(base_pose, motion)
+        if rays is not None:  # the candidates among the rays asked for, by position in them
+            far = np.zeros(self.n_rays)
+            far[idx] = t_far
+            idx = np.flatnonzero(far[rays] > 0.0)
+            t_far = far[rays][idx]
         self.last_tested_rays = len(idx)
         if len(idx):
+            if motion is None:
+                starts, ray_dirs = origin, dirs[idx]
+            else:
+                all_rays = np.arange(self.n_rays) if rays is None else np.asarray(rays)
+                starts, ray_dirs = self._ray_poses(base_pose, motion, all_rays[idx])
             t_end = np.minimum(np.minimum(t_far, ranges[idx]), self.model.max_range_m)
-            to = origin + dirs[idx] * t_end[:, None]
-            bodies, fractions = self._ray_test(origin, to)
+            to = starts + ray_dirs * t_end[:, None]
+            bodies, fractions = self._ray_test(starts, to, with_car=motion is None)
             t_hit = fractions * t_end
             lut = self.world.label_lookup()
             hit_labels = lut[bodies + 1]
@@ -270,7 +399,12 @@ class LidarSensor:
         return ranges, labels
 
     def scan(
-        self, base_pose: PlanarPose, stamp: float = 0.0, reference: bool = False
+        self,
+        base_pose: PlanarPose,
+        stamp: float = 0.0,
+        reference: bool = False,
+        rays: np.ndarray | None = None,
+        motion: SweepMotion | None = None,
     ) -> tuple[PointCloud, np.ndarray]:
         """One scan from the car at ``base_pose``.
 
@@ -279,6 +413,10 @@ class LidarSensor:
         base_pose : base_link's x, y, yaw in the track frame (the car on the flat ground).
         stamp : the scan's time (s).
         reference : cast every ray through pybullet instead of the fast method.
+        rays : cast only these ray indices (the fast method), the other rows left without a
+            return.
+        motion : cast each column from the car moved on to the column's time, as the sensor
+            sweeps (the fast method): each column's points in the sensor's frame of its time.
 
         Returns
         -------
@@ -287,24 +425,36 @@ class LidarSensor:
         labels : (n_rays,) int32 ground truth, for evaluation only: cone index k, -1 ground,
             -2 the car, -3 no return, -4 another body.
         """
-        ranges, labels = (self.reference_ranges if reference else self.true_ranges)(base_pose)
+        if reference and (rays is not None or motion is not None):
+            raise ValueError("rays, motion: the reference scan casts every ray from one pose")
+        if reference:
+            ranges, labels = self.reference_ranges(base_pose)
+        else:
+            ranges, labels = self.true_ranges(base_pose, rays, motion)
         m, rng = self.model, self.rng
-        rays = np.flatnonzero(np.isfinite(ranges))
+        hits = np.flatnonzero(np.isfinite(ranges))  # positions in ranges
         if m.dropout_prob > 0.0:
-            rays = rays[rng.random(len(rays)) >= m.dropout_prob]
-        true_r = ranges[rays]
-        noisy = true_r + rng.normal(0.0, m.range_noise_std_m, len(rays))
+            hits = hits[rng.random(len(hits)) >= m.dropout_prob]
+        true_r = ranges[hits]
+        noisy = true_r + rng.normal(0.0, m.range_noise_std_m, len(hits))
         keep = noisy >= m.min_range_m
-        rays, true_r, noisy = rays[keep], true_r[keep], noisy[keep]
-        out_labels = np.full(len(ranges), LABEL_NONE, dtype=np.int32)
-        out_labels[rays] = labels[rays]
-        points = np.full((len(ranges), 4), np.nan, dtype=np.float32)
-        points[rays, :3] = self.dirs_lidar[rays] * noisy[:, None]
-        points[rays, 3] = self._intensity(base_pose, rays, true_r, labels[rays])
+        hits, true_r, noisy = hits[keep], true_r[keep], noisy[keep]
+        hit_labels = labels[hits]
+        rows = hits if rays is None else np.asarray(rays)[hits]  # rows of the organised cloud
+        out_labels = np.full(self.n_rays, LABEL_NONE, dtype=np.int32)
+        out_labels[rows] = hit_labels
+        points = np.full((self.n_rays, 4), np.nan, dtype=np.float32)
+        points[rows, :3] = self.dirs_lidar[rows] * noisy[:, None]
+        points[rows, 3] = self._intensity(base_pose, rows, true_r, hit_labels, motion)
         return PointCloud(stamp=stamp, frame_id="lidar_link", points=points), out_labels
 
     def _intensity(
-        self, base_pose: PlanarPose, rays: np.ndarray, ranges: np.ndarray, labels: np.ndarray
+        self,
+        base_pose: PlanarPose,
+        rays: np.ndarray,
+        ranges: np.ndarray,
+        labels: np.ndarray,
+        motion: SweepMotion | None = None,
     ) -> np.ndarray:
         """Uniform intensity per surface; cone hits inside a stripe band are brighter."""
         icfg = self.config.intensity
@@ -316,18 +466,28 @@ class LidarSensor:
             lo[sel], hi[sel] = a, b
         on_cone = np.flatnonzero(labels >= 0)
         if len(on_cone):
-            stripe = self._on_stripe(base_pose, rays[on_cone], ranges[on_cone], labels[on_cone])
+            stripe = self._on_stripe(
+                base_pose, rays[on_cone], ranges[on_cone], labels[on_cone], motion
+            )
             lo[on_cone] = np.where(stripe, icfg.stripe[0], icfg.cone[0])
             hi[on_cone] = np.where(stripe, icfg.stripe[1], icfg.cone[1])
         return lo + (hi - lo) * self.rng.random(len(labels))
 
     def _on_stripe(
-        self, base_pose: PlanarPose, rays: np.ndarray, ranges: np.ndarray, cones: np.ndarray
+        self,
+        base_pose: PlanarPose,
+        rays: np.ndarray,
+        ranges: np.ndarray,
+        cones: np.ndarray,
+        motion: SweepMotion | None = None,
     ) -> np.ndarray:
         """Whether each cone hit lies in one of its cone's stripe bands (height along its axis)."""
-        wtl, _ = self._pose(base_pose)
-        world_dirs = self.dirs_lidar[rays] @ wtl[:3, :3].T
-        hits = wtl[:3, 3] + world_dirs * ranges[:, None]
+        if motion is None:
+            wtl = world_from_base(base_pose) @ self.mount
+            origins, world_dirs = wtl[:3, 3], self.dirs_lidar[rays] @ wtl[:3, :3].T
+        else:
+            origins, world_dirs = self._ray_poses(base_pose, motion, rays)
+        hits = origins + world_dirs * ranges[:, None]
         cid = self.world.client
         ids = self.world.cone_body_ids()
         track = self.world.track.cones

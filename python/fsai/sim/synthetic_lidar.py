@@ -111,6 +111,28 @@ class LidarModel:
         )
 
 
+@dataclass(frozen=True)
+class SweepMotion:
+    """The car's motion over one turn of a spinning LiDAR, for a scan cast as the sensor sweeps
+    it: base_link's twist (vx, vy in its own axes, m/s; yaw_rate, rad/s), held over the turn,
+    and each azimuth column's firing time (s) from the scan's pose, shape (n_azimuths,)."""
+
+    vx: float
+    vy: float
+    yaw_rate: float
+    column_times_s: np.ndarray
+
+    def offsets(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """base_link's travel (dx, dy in the scan pose's axes, m) and turn (dyaw, rad) after
+        ``times`` seconds, on the arc of the twist."""
+        w = self.yaw_rate
+        dyaw = w * times
+        if abs(w) < 1e-9:
+            return self.vx * times, self.vy * times, dyaw
+        along, across = np.sin(dyaw) / w, (1.0 - np.cos(dyaw)) / w
+        return self.vx * along - self.vy * across, self.vx * across + self.vy * along, dyaw
+
+
 def mount_transform(
     x: float = 1.2,
     y: float = 0.0,

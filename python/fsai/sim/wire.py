@@ -6,8 +6,10 @@ VCU's latest plant command; what it measures is sent at its own time on the wall
 sender thread (fsai.sim.wire_send), as the car's sensors send it:
 
 - the LiDAR's scans as Robosense Helios 16P MSOP packets, each when the sensor would send it
-  (1.3 ms apart over each 100 ms turn, which starts behind the car), and a DIFOP packet each
-  second, on UDP to the LiDAR's ports (127.0.0.1:6699 and 7788 by default);
+  (1.3 ms apart over each 100 ms turn, which starts behind the car), each column cast from
+  where the car is when the sensor fires it (wire_lidar.LidarSweep: the scans carry the
+  motion distortion a real one's do), and a DIFOP packet each second, on UDP to the LiDAR's
+  ports (127.0.0.1:6699 and 7788 by default);
 - the GNSS fixes as NMEA 0183 sentences (GGA, RMC, VTG, GST, and HDT: the simulated receiver
   is a dual-antenna one) on UDP (127.0.0.1:10110);
 - the IMU and the GNSS as the PCAN-GPS's CAN frames on the CAN bus: python-can's UDP multicast
@@ -58,7 +60,7 @@ from fsai.sim.referee import RefereeConfig
 from fsai.sim.sensor_config import SensorsConfig, load_sensors_config
 from fsai.sim.simulator import SimConfig, Simulator
 from fsai.sim.vcu_emulator import VcuEmulator, pcan_gps_frames
-from fsai.sim.wire_lidar import HeliosEncoder
+from fsai.sim.wire_lidar import HeliosEncoder, LidarSweep
 from fsai.sim.wire_nmea import nmea_sentences
 from fsai.sim.wire_send import Release, Senders
 from fsai.sim.wire_vcu import VcuThread
@@ -103,7 +105,8 @@ def run_wire(opts: WireOptions) -> dict:
     laps = opts.laps or DEFAULT_LAPS.get(opts.mission, 1)
     event = REFEREE_EVENT[opts.mission]
     track = load_track(opts.track, event=event)
-    cfg = SimConfig(lidar=True, camera=opts.camera_socket is not None, lighting=opts.lighting,
+    # the LiDAR is swept in _loop (LidarSweep), not scanned by the simulator's step
+    cfg = SimConfig(lidar=False, camera=opts.camera_socket is not None, lighting=opts.lighting,
                     gnss_preset=opts.gnss)  # fmt: skip
     sim = Simulator(cfg, frames=load_frames_config(), sensors=_wire_sensors())
     with ExitStack() as opened:  # closed in reverse, whatever fails on the way
@@ -149,13 +152,16 @@ def _wait_for_ai(vcu: VcuThread, timeout_s: float) -> None:
 def _loop(sim: Simulator, vcu: VcuThread, senders: Senders, run, opts: WireOptions) -> None:
     """The simulator stepped up to LEAD_S ahead of the wall clock; each step's messages queued
     for their time on it (wire_send), the car's state for the VCU's thread (wire_vcu)."""
-    emulator, encoder = vcu.emulator, HeliosEncoder(split_azimuth_deg=SPLIT_AZIMUTH_DEG)
+    emulator = vcu.emulator
+    sweep = LidarSweep(sim.lidar, HeliosEncoder(split_azimuth_deg=SPLIT_AZIMUTH_DEG), STEP_S / 2)
     sats = emulator.config.vcu.gps_satellites
     rng = np.random.default_rng(opts.seed + 7)
     gc.freeze()  # what is loaded stays: later collections skip it (a full one took 60-100 ms)
     sys.setswitchinterval(SWITCH_S)
     release = Release().start()
     mono0, epoch0 = vcu.history.start(sim.state)  # sim time t is wall time epoch0 + t
+    for packet in sweep.step(sim.state, sim.time_s, epoch0):  # the first turn
+        release.put(mono0 + packet.stamp - epoch0, senders.lidar, packet)
     try:
         with StopRequest() as stop:
             while True:
@@ -169,9 +175,8 @@ def _loop(sim: Simulator, vcu: VcuThread, senders: Senders, run, opts: WireOptio
                 due = mono0 + sim.time_s  # when the step's measurements are delivered
                 for frame in pcan_gps_frames(emulator.codec, readings.imu, readings.gnss, sats):
                     release.put(due, senders.can, vcu.bus, frame)
-                for cloud in readings.lidar:  # each packet when the sensor would send it
-                    for packet in encoder.encode(replace(cloud, stamp=cloud.stamp + epoch0)):
-                        release.put(mono0 + packet.stamp - epoch0, senders.lidar, packet)
+                for packet in sweep.step(sim.state, sim.time_s, epoch0):  # each at its time
+                    release.put(mono0 + packet.stamp - epoch0, senders.lidar, packet)
                 if senders.nmea is not None:
                     for fix in readings.gnss:
                         heading = sim.state.yaw + float(rng.normal(0.0, HEADING_SIGMA_RAD))

@@ -21,12 +21,13 @@ from __future__ import annotations
 import math
 import socket
 import struct
-from typing import NamedTuple
+from types import SimpleNamespace
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
 from fsai.msgs import PointCloud
-from fsai.sim.synthetic_lidar import LidarModel
+from fsai.sim.synthetic_lidar import LidarModel, SweepMotion
 
 FIRING_PERIOD_S = 55.56e-6  # the datasheet's, which sets the columns at a rotation speed
 DISTANCE_RESOLUTION_M = 0.0025
@@ -182,12 +183,19 @@ class HeliosEncoder:
         buf[1246:1248] = b"\x0f\xf0"
         return bytes(buf)
 
+    def firing_columns(self) -> np.ndarray:
+        """The scan's azimuth column (LidarSensor's, counter-clockwise from x) of each firing,
+        in firing order: clockwise from the split."""
+        n = self.columns
+        azimuth = (self._first_cdeg + np.arange(n) * self.step_cdeg) % 36000
+        return (n - azimuth // self.step_cdeg) % n  # yaw = -azimuth: counter-clockwise columns
+
     def _firings(self, cloud: PointCloud) -> _Firings:
         """The scan's firings in the order the sensor fires them: clockwise from the split."""
         n = self.columns
         k = np.arange(n)
         azimuth = (self._first_cdeg + k * self.step_cdeg) % 36000
-        column = (n - azimuth // self.step_cdeg) % n  # yaw = -azimuth: counter-clockwise columns
+        column = self.firing_columns()
         ring = LASERS - 1 - np.arange(LASERS)  # by channel
         rows = ring[None, :] * n + column[:, None]  # (F, 16)
         pts = cloud.points[rows].astype(np.float64)
@@ -241,3 +249,60 @@ class HeliosEncoder:
         channels["reflectivity"] = refl
         step = 1 if self.dual_return else 2
         blocks["azimuth"] = firings.azimuth[::step].reshape(count, BLOCKS)
+
+
+class SweepScanner(Protocol):
+    """What a sweep casts with (fsai.sim.lidar_sensor.LidarSensor)."""
+
+    def scan(
+        self, base_pose: Any, stamp: float = 0.0, reference: bool = False,
+        rays: np.ndarray | None = None, motion: SweepMotion | None = None,
+    ) -> tuple[PointCloud, np.ndarray]: ...  # fmt: skip
+
+
+class MovingPose(Protocol):
+    """The car's pose and twist (fsai.sim.vehicle.VehicleState)."""
+
+    x: float
+    y: float
+    yaw: float
+    vx: float
+    vy: float
+    yaw_rate: float
+
+
+class LidarSweep:
+    """The simulated LiDAR as it turns, for the wire: each turn is cast when it starts (within
+    half a step), each azimuth column from the car's pose at the column's firing time, moved on
+    from the pose of now by the car's twist of now (SweepMotion: held for the 100 ms turn, 5 cm
+    off at 10 m/s^2 by its end); its packets leave at their firing times. So a scan carries the
+    motion distortion a spinning sensor's does, which the driver's per-point times and the
+    stack's deskew undo.
+
+    Parameters
+    ----------
+    scanner : casts the scans (LidarSensor.scan with ``motion``).
+    encoder : the Helios encoder whose firing order and times the sweep follows.
+    half_step_s : half the simulator's step.
+    """
+
+    def __init__(self, scanner: SweepScanner, encoder: HeliosEncoder, half_step_s: float) -> None:
+        self.scanner, self.encoder, self.half_step_s = scanner, encoder, half_step_s
+        n = encoder.columns
+        self.turn_s = n * encoder.firing_period_s
+        self._column_times = np.empty(n)  # each column's firing time from its turn's start
+        self._column_times[encoder.firing_columns()] = np.arange(n) * encoder.firing_period_s
+        self._turns = 0  # turns cast, from the sweep's start (t = 0)
+
+    def step(self, car: MovingPose, t: float, epoch: float = 0.0) -> list[WirePacket]:
+        """The packets of the turns that start by ``t`` + half a step, cast from ``car`` (its
+        state at sim time ``t``; the packets' stamps are ``epoch`` + sim time)."""
+        packets: list[WirePacket] = []
+        while self._turns * self.turn_s <= t + self.half_step_s + 1e-9:
+            start = self._turns * self.turn_s
+            motion = SweepMotion(car.vx, car.vy, car.yaw_rate, self._column_times + (start - t))
+            pose = SimpleNamespace(x=car.x, y=car.y, yaw=car.yaw)
+            cloud, _ = self.scanner.scan(pose, stamp=epoch + start, motion=motion)
+            packets += self.encoder.encode(cloud)
+            self._turns += 1
+        return packets

@@ -23,6 +23,9 @@ from fsai.frames import BodyOutline
 from fsai.sim.sensor_config import ConeColour, WorldConfig
 from fsai.track.layout import Track
 
+CAR_COLLISION_GROUP = 2  # the car's body; every other body is in pybullet's default group, 1
+RAYS_WITHOUT_CAR = 1  # a ray test's collision mask that meets every body but the car's
+
 
 @dataclass(frozen=True)
 class ConeMesh:
@@ -315,6 +318,9 @@ class World:
         # no damping, no ground contact: between control steps it coasts at the set velocity
         p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
         p.setCollisionFilterPair(body, self.ground_id, -1, -1, 0, physicsClientId=cid)
+        # its own collision group (colliding with every body as before), for ray tests that
+        # pass it over (RAYS_WITHOUT_CAR)
+        p.setCollisionFilterGroupMask(body, -1, CAR_COLLISION_GROUP, -1, physicsClientId=cid)
         return body
 
     # ---------------------------------------------------------------------------------------
