@@ -129,4 +129,4 @@ def test_no_sim_with_a_vcu_passes_the_gate_then_stops_for_want_of_lidar(capsys):
         runner.stop()
         bus.shutdown()
     err = capsys.readouterr().err
-    assert "VCU heard" in err and "no --lidar given: not driving" in err
+    assert "VCU heard" in err and "no --lidar or --camera given: not driving" in err

@@ -70,7 +70,8 @@ def _parser() -> argparse.ArgumentParser:
         "--sensors",
         default=None,
         help="comma list of lidar, camera (default lidar,camera: the detector, stereo "
-        "depth and LiDAR-camera fusion give the LiDAR cones colours)",
+        "depth and LiDAR-camera fusion give the LiDAR cones colours; camera alone: the "
+        "camera's cones tracked in odom)",
     )
     p.add_argument("--gnss", default=None, choices=GNSS_PRESETS)
     p.add_argument(
@@ -229,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         inv = parse_args(argv)
         if inv.car is not None:
-            if inv.car.lidar is None:  # nothing to drive with: the VCU gate alone
+            if inv.car.lidar is None and inv.car.camera is None:  # the VCU gate alone
                 return run_real_car(inv.car.can, inv.vcu_timeout_s, inv.config.can)
             return run_car(inv.car, inv.config, inv.effective)
         from fsai.runners.simulation import run

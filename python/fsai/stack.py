@@ -24,7 +24,6 @@ from fsai.config.stack import StackConfig
 from fsai.control.base import ControlInput, ControlMode, ControlOutput
 from fsai.estimation.ekf import EkfSettings
 from fsai.estimation.stage import EstimationStage, pose_at
-from fsai.fusion.stage import FusionStage
 from fsai.mission import Mission, MissionDecision, MissionInput, Phase
 from fsai.mission.watchdog import Watchdog, WatchdogInput
 from fsai.msgs import (
@@ -39,9 +38,10 @@ from fsai.msgs import (
     Trajectory,
     VehicleCommand,
 )
-from fsai.perception.camera import CameraConeStage, CameraFrame
+from fsai.perception.camera import CameraFrame
 from fsai.perception.deskew import deskew
-from fsai.perception.lidar import SIZE_LARGE, LidarSettings, LidarStage
+from fsai.perception.lidar import SIZE_LARGE, LidarSettings
+from fsai.perception.stages import perception_stages
 from fsai.planning.lap import LapPlanner, LapProgress
 from fsai.planning.local import LocalContext, LocalPlanner
 from fsai.slam.stage import MappingStage
@@ -79,18 +79,17 @@ class Stack:
         The estimator's settings with the run's start heading and datum (the EKF's section of
         `config` with those set, :func:`fsai.config.stack.ekf_settings`).
     lidar
-        The LiDAR stage's settings with its mount (:func:`fsai.config.stack.lidar_settings`).
+        The LiDAR stage's settings with its mount (:func:`fsai.config.stack.lidar_settings`);
+        None: the camera alone (:class:`~fsai.perception.camera_tracking.CameraAloneStage`).
     camera
-        The left camera of a stereo pair: with it, the camera stage and the fusion run on each
-        pair; None: the LiDAR alone.
+        The left camera of a stereo pair: the camera stage (and with the LiDAR the fusion) runs
+        on each pair; None: the LiDAR alone.
     executor
         One worker thread for the rare long jobs (the map's loop closure, the raceline fit), so
-        that the cycle never waits for them (the car's runner); None: they run in the cycle
-        (the simulator, whose clock waits).
+        the cycle never waits for them (the car's runner); None: in the cycle (the simulator).
     map_after_command
-        A scan's cones go into the map after the cycle's command, in :meth:`after_command`
-        (the car's runner: the command leaves that much sooner, and the map's correction of it
-        is one scan older); False: before the scan's local plan, in :meth:`step`.
+        A scan's cones go into the map after the cycle's command, in :meth:`after_command` (the
+        car's runner: the command leaves sooner); False: before the scan's local plan.
     """
 
     def __init__(
@@ -98,7 +97,7 @@ class Stack:
         mission: Mission,
         config: StackConfig,
         ekf: EkfSettings,
-        lidar: LidarSettings,
+        lidar: LidarSettings | None,
         camera: CameraModel | None = None,
         executor: Executor | None = None,
         map_after_command: bool = False,
@@ -109,22 +108,15 @@ class Stack:
         self.config = config
         self.estimation = EstimationStage(ekf)
         self._tyre_radius_m = ekf.ekf.vehicle.tyre_radius_m
-        self.lidar = LidarStage(lidar, keep_band=camera is not None)
-        self._base_T_lidar = lidar.base_T_lidar
-        self.camera: CameraConeStage | None = None
-        self.fusion: FusionStage | None = None
-        sensors = ["imu", "lidar", "wheels", "gnss"]
-        if camera is not None:
-            self.fusion = FusionStage(camera, config.fusion)
-            hints = config.fusion.colour.hint_min_confidence if config.camera.colour_hints else None
-            self.camera = CameraConeStage.from_config(camera, config, hint_threshold=hints)
-            sensors.append("camera")
+        stages = perception_stages(config, lidar, camera)
+        self.lidar, self.camera, self.fusion = stages.lidar, stages.camera, stages.fusion
+        self.camera_alone, self._base_T_lidar = stages.camera_alone, stages.base_T_lidar
         self.mapping = MappingStage(config.slam, executor)
         self.local = LocalPlanner(config.planning.local, camera is not None, config.frames.body)
         self.lap = LapPlanner(config.planning.lap, executor)
         control = config.control
         self.controller = control.controller_class()(control.settings, control.brakes)
-        self.watchdog = Watchdog(config.watchdog, sensors)
+        self.watchdog = Watchdog(config.watchdog, stages.sensors)
         self.info = CycleInfo()
         self._t, self._dt = 0.0, 0.01
         self._pose: Pose2D | None = None
@@ -189,6 +181,8 @@ class Stack:
     def _on_scan(self, cloud: PointCloud) -> None:
         """The scan placed by the pose of its middle (the estimate moved to it), its points
         moved there where their times are known, planned from the latest."""
+        if self.lidar is None or self._base_T_lidar is None:
+            return  # a scan with no LiDAR stage (the camera alone) is not used
         self.watchdog.saw("lidar", cloud.stamp)
         seen_at = None if self._pose is None else pose_at(self._pose, cloud.middle_s())
         if seen_at is not None:
@@ -200,17 +194,20 @@ class Stack:
         if out.band_odom is not None:
             self._band = out.band_odom
         self._tracks = out.tracks
+        self._map_and_plan(out.detections, seen_at)
+
+    def _map_and_plan(self, detections: ConeArray, seen_at: Pose2D) -> None:
+        """A frame's cones into the map (now or after the command); the local plan."""
         if self._map_after_command:
-            self._unmapped.append((out.detections, seen_at))
+            self._unmapped.append((detections, seen_at))
         else:
-            self._map(out.detections, seen_at)
-        trajectory = self.local.step(out.tracks, self._pose, self._local_context())
+            self._map(detections, seen_at)
+        trajectory = self.local.step(self._tracks, self._pose, self._local_context())
         if trajectory is not None:
             self._local, self._plan_t = trajectory, self._t
 
     def after_command(self) -> None:
-        """With ``map_after_command``: the cycle's scans into the map, once its command is
-        out."""
+        """With ``map_after_command``: the cycle's scans into the map once its command is out."""
         scans, self._unmapped = self._unmapped, []
         for cones, p in scans:
             self._map(cones, p)
@@ -227,24 +224,28 @@ class Stack:
             self.lap.record(p, estimate.pose_in_map, progress)
 
     def _on_images(self, images: StereoImages) -> None:
-        assert self.camera is not None and self.fusion is not None
+        assert self.camera is not None
         self.watchdog.saw("camera", images.stamp)
         if self._pose is None:
             return
         p = pose_at(self._pose, images.stamp)
         frame = self.info.camera = self.camera.step(images, p)
-        if self._tracks is None:
-            return
-        self._fused = self.fusion.step(frame, self._tracks, self._band, p)
-        self.info.fused = self._fused.cones
+        if self.camera_alone is not None:  # its cones are the tracks
+            self._tracks, cones = self.camera_alone.step(frame, p)
+            self.info.cones, self.info.new_scan = cones, True
+            self._map_and_plan(cones, p)
+        elif self._tracks is not None and self.fusion is not None:
+            self._fused = self.fusion.step(frame, self._tracks, self._band, p)
+            self.info.fused = self._fused.cones
 
     def _local_context(self) -> LocalContext:
         m, fused = self.mission, self._fused
+        colours = fused.colours if fused is not None else {}
         return LocalContext(
             stamp=self._t, plan_age_s=self._t - self._plan_t,
             single_lap=m.target_laps() == 1, plans_by_colour=m.plans_by_colour,
             hairpin_arcs=self.lap.drives_locally,
-            colours=fused.colours if fused is not None else {},
+            colours=self.camera_alone.colours() if self.camera_alone else colours,
             camera_only_odom=fused.camera_only_odom if fused is not None else np.zeros((0, 3)),
         )  # fmt: skip
 

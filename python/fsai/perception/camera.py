@@ -17,6 +17,7 @@ import numpy as np
 
 from fsai.frames import planar_transform
 from fsai.msgs import CameraModel, Pose2D, StereoImages
+from fsai.perception.camera_tracking import CameraTrackerConfig
 from fsai.perception.cone_depth import (
     CameraCone,
     ConeDepthConfig,
@@ -33,6 +34,7 @@ class CameraStageConfig:
 
     use_stereo: bool = True  # the matcher's depth in the per-cone depth (False: half the time)
     colour_hints: bool = False  # the detector's faint boxes split off for the fusion
+    tracking: CameraTrackerConfig = field(default_factory=CameraTrackerConfig)  # camera alone
 
 
 @dataclass

@@ -135,8 +135,8 @@ def run_real_car(channel: str, vcu_timeout_s: float, config: CanConfig | None = 
         bus.shutdown()
     state = int(status.get("AS_STATE", -1))
     name = AsState(state).name if state in AsState._value2member_map_ else str(state)
-    print(f"fsai.run: VCU heard on {channel!r} (AS state {name}); no --lidar given: not "
-          "driving. Refusing to start.", file=sys.stderr)  # fmt: skip
+    print(f"fsai.run: VCU heard on {channel!r} (AS state {name}); no --lidar or --camera "
+          "given: not driving. Refusing to start.", file=sys.stderr)  # fmt: skip
     return 2
 
 
@@ -202,8 +202,9 @@ def _drive_car(link: CanLink, run, sensors, options, config, stop, mcap: McapLog
     mission = make_mission(run.mission, _mission_config(config, run.mission))
     ekf = ekf_settings(config, yaw, None)
     with ThreadPoolExecutor(1, "fsai-background", initializer=_background_priority) as background:
-        stack = Stack(mission, config, ekf, lidar_settings(config), sensors.camera_model,
-                      executor=background, map_after_command=True)  # fmt: skip
+        lidar = lidar_settings(config) if sensors.lidar is not None else None  # or camera alone
+        stack = Stack(mission, config, ekf, lidar, sensors.camera_model, executor=background,
+                      map_after_command=True)  # fmt: skip
         stack.mission = GatedMission(mission, link.ai)  # type: ignore[assignment]
         run.stack = stack
         timed_stages(stack, run.latency)

@@ -44,8 +44,8 @@ class RunOptions:
             raise bad("laps", "must be at least 1")
         if self.seed < 0:
             raise bad("seed", "must not be negative")
-        if not self.sensors or set(self.sensors) - set(SENSOR_NAMES) or "lidar" not in self.sensors:
-            raise bad("sensors", "expected lidar (required) and camera")
+        if not self.sensors or set(self.sensors) - set(SENSOR_NAMES):
+            raise bad("sensors", "expected lidar, camera or both")
         if self.gnss not in GNSS_PRESETS:
             raise bad("gnss", f"expected one of {', '.join(GNSS_PRESETS)}")
         if self.lighting not in LIGHTINGS:

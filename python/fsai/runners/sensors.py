@@ -127,9 +127,12 @@ class SensorSet:
 def open_sensors(options: Any, config: StackConfig) -> SensorSet:
     """The drivers named by the runner's options (lidar, camera, gnss)."""
     sensors = SensorSet()
-    if options.lidar is None:
-        raise SensorError("--lidar is needed to drive: e.g. helios:udp://0.0.0.0:6699")
-    sensors.lidar = _lidar(options.lidar, sensors)
+    if options.lidar is None and options.camera is None:
+        raise SensorError(
+            "--lidar or --camera is needed to drive: e.g. --lidar helios:udp://0.0.0.0:6699"
+        )
+    if options.lidar is not None:
+        sensors.lidar = _lidar(options.lidar, sensors)
     if options.camera is not None:
         sensors.camera, sensors.camera_model = _camera(options.camera, sensors, config)
     if options.gnss is not None:

@@ -136,7 +136,7 @@ def run(
     try:
         sim.reset(track, seed=opts.seed, event=event,
                   referee=RefereeConfig(trackdrive_laps=opts.laps))  # fmt: skip
-        stack = stack_for(sim, track, mission, config)
+        stack = stack_for(sim, track, mission, config, lidar="lidar" in opts.sensors)
         limit = time_limit(opts)
         if opts.can:  # the commands and IMU/GNSS/wheels over CAN; the mission waits for GO
             link = SimCanLink(sim, opts.can, opts.mission, config.can, faults)
@@ -174,13 +174,15 @@ def run(
     return report
 
 
-def stack_for(sim: Simulator, track: Track, mission: Mission, config: StackConfig) -> Stack:
+def stack_for(
+    sim: Simulator, track: Track, mission: Mission, config: StackConfig, lidar: bool = True
+) -> Stack:
     """The stack for a simulated run on `track` (after ``sim.reset``): the EKF starts at the
     grid's heading with the simulator's GNSS datum; the camera stage runs where the simulator
-    renders the camera."""
+    renders the camera; ``lidar=False``: the camera alone."""
     camera = sim.camera.camera_model() if sim.camera is not None else None
     ekf = ekf_settings(config, track.car_start.yaw, sim.config.datum)
-    return Stack(mission, config, ekf, lidar_settings(config), camera)
+    return Stack(mission, config, ekf, lidar_settings(config) if lidar else None, camera)
 
 
 def _drive(sim, stack, link, record, log, bar, opts, limit, wall0, stop, faults):
