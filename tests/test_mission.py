@@ -221,9 +221,9 @@ def test_unknown_mission_is_refused():
 
 
 def test_lap_counter_behind_a_skewed_line_waits_for_the_first_crossing():
-    # A line from a partial view of the big cones (one on the left, two on the right) is
-    # skewed: the staged car is behind it but abreast of its end. The first crossing starts
-    # the lap; it is not a lap.
+    # A line from a partial view of the big cones (one on the left, two on the right: the line
+    # from the pair that stands opposite, 3.5 deg off square): the staged car is behind it.
+    # The first crossing starts the lap; it is not a lap.
     line = line_from_cones(np.array([[4.2, -1.3], [7.7, 2.2], [7.9, -1.1]]), 0.0, 0.0, 0.0)
     assert line is not None
     counter = LapCounter(line, arm_distance_m=5.0)
@@ -243,3 +243,18 @@ def test_ideal_acceleration_time_is_bounded_by_the_cars_limits():
     assert ideal > (2 * 75.0 / a_max) ** 0.5
     assert ideal < 12.0
     assert ideal_acceleration_time_s(p, length_m=20.0) < ideal
+
+
+def test_a_line_missing_one_cone_of_a_pair_stays_square() -> None:
+    """The skidpad's four big cones (pairs 3 m apart across the line, 3 m along it) with one
+    unseen: the line from the opposite pair, not tilted 22 deg by the lone cone's side."""
+    big = np.array([[-1.5, 1.8], [1.5, 1.8], [-1.5, -1.8], [1.5, -1.8]])  # car at the origin
+    ahead = big + np.array([12.0, 0.0])
+    for missing in range(4):
+        seen = np.delete(ahead, missing, axis=0)
+        line = line_from_cones(seen, 0.0, 0.0, 0.0)
+        assert line is not None
+        assert abs(math.degrees(math.atan2(line.normal[1], line.normal[0]))) < 1e-6
+        assert line.half_length_m == pytest.approx(1.8)
+    full = line_from_cones(ahead, 0.0, 0.0, 0.0)
+    np.testing.assert_allclose(full.centre, (12.0, 0.0))

@@ -158,3 +158,21 @@ def test_a_fault_after_the_last_lap_still_finishes(tmp_path):
     report = run(tmp_path, mission="autocross", track="eufs_hairpin", sensors=("lidar",))
     assert report["finished"] is True and len(report["laps"]) == 1, report["end_reason"]
     assert report.get("after_finish", "").startswith("stack: no path")
+
+
+@pytest.mark.parametrize("sensors", [(), ("radar",), ("lidar", "sonar")])
+def test_a_run_needs_a_lidar_or_a_camera(sensors: tuple[str, ...]):
+    with pytest.raises(ValueError, match="sensors: expected lidar, camera or both"):
+        RunOptions(sensors=sensors)
+    assert RunOptions(sensors=("camera",)).sensors == ("camera",)
+
+
+@pytest.mark.e2e
+def test_the_camera_alone_drives_the_acceleration_clean(tmp_path):
+    """--sensors camera: no LiDAR in the simulator or the stack; the camera's tracked cones are
+    mapped and planned on."""
+    report = run(tmp_path, mission="acceleration", sensors=("camera",))
+    assert report["finished"] is True, report["end_reason"]
+    assert report["cones_hit"] == 0 and report["off_course"] == 0
+    saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    assert saved["run"]["sensors"] == ["camera"]

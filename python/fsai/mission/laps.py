@@ -78,6 +78,8 @@ def line_from_cones(
     left, right = pts[ok & (lat > 0.0)], pts[ok & (lat <= 0.0)]
     if len(left) == 0 or len(right) == 0:
         return None
+    if len(left) != len(right):  # a cone of a pair unseen: its side's centroid would tilt the line
+        left, right = _opposite_pairs(left, right, heading)
     lc, rc = left.mean(axis=0), right.mean(axis=0)
     along = lc - rc
     length = float(np.linalg.norm(along))
@@ -85,6 +87,20 @@ def line_from_cones(
     if normal @ heading < 0.0:
         normal = -normal
     return StartLine(0.5 * (lc + rc), normal, 0.5 * length)
+
+
+def _opposite_pairs(
+    left: np.ndarray, right: np.ndarray, heading: np.ndarray, pair_m: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """The cones that stand opposite one on the other side (within ``pair_m`` along the
+    heading: a line's big cones are placed in pairs across it), each side's in pair order; the
+    sides as given if none pair."""
+    s_left, s_right = left @ heading, right @ heading
+    nearest = np.abs(s_left[:, None] - s_right[None, :]).argmin(axis=1)
+    paired = np.abs(s_left - s_right[nearest]) <= pair_m
+    if not paired.any():
+        return left, right
+    return left[paired], right[nearest[paired]]
 
 
 class LapCounter:
