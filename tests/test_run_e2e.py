@@ -174,5 +174,6 @@ def test_the_camera_alone_drives_the_acceleration_clean(tmp_path):
     report = run(tmp_path, mission="acceleration", sensors=("camera",))
     assert report["finished"] is True, report["end_reason"]
     assert report["cones_hit"] == 0 and report["off_course"] == 0
-    saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
-    assert saved["run"]["sensors"] == ["camera"]
+    got = read_log(tmp_path / "run.mcap")
+    assert "/lidar/points" not in got  # no scan anywhere
+    assert len(got["/perception/cones"]["messages"]) > 0  # the camera's cones, frame by frame

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 import socket
 import struct
-from types import SimpleNamespace
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -301,8 +300,7 @@ class LidarSweep:
         while self._turns * self.turn_s <= t + self.half_step_s + 1e-9:
             start = self._turns * self.turn_s
             motion = SweepMotion(car.vx, car.vy, car.yaw_rate, self._column_times + (start - t))
-            pose = SimpleNamespace(x=car.x, y=car.y, yaw=car.yaw)
-            cloud, _ = self.scanner.scan(pose, stamp=epoch + start, motion=motion)
+            cloud, _ = self.scanner.scan(car, stamp=epoch + start, motion=motion)
             packets += self.encoder.encode(cloud)
             self._turns += 1
         return packets
