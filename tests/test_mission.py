@@ -258,3 +258,14 @@ def test_a_line_missing_one_cone_of_a_pair_stays_square() -> None:
         assert line.half_length_m == pytest.approx(1.8)
     full = line_from_cones(ahead, 0.0, 0.0, 0.0)
     np.testing.assert_allclose(full.centre, (12.0, 0.0))
+
+
+def test_a_one_sided_cluster_ahead_of_the_line_is_passed_over() -> None:
+    """Two small cones of the skidpad's entry lane taken for big ones, 3 and 5 m ahead on the
+    right, before the four big cones 12-15 m ahead: the line is the big cones'."""
+    big = np.array([[12.5, 1.8], [12.5, -1.8], [15.5, 1.8], [15.5, -1.8], [3.0, -1.7], [5.0, -1.7]])
+    line = line_from_cones(big, 0.0, 0.0, 0.0, max_ahead_m=25.0)
+    assert line is not None
+    np.testing.assert_allclose(line.centre, (14.0, 0.0))
+    np.testing.assert_allclose(line.normal, (1.0, 0.0), atol=1e-12)
+    assert line_from_cones(big[4:], 0.0, 0.0, 0.0) is None  # one side only: no line at all

@@ -61,7 +61,8 @@ def line_from_cones(
     max_lateral_m
         How far to either side a cone of the line may be.
     cluster_m
-        Cones within this distance (along the heading) of the nearest one form the line.
+        Cones within this distance (along the heading) of the nearest one form the line; a
+        cluster with cones on one side only (stray cones taken for big ones) is passed over.
     """
     pts = np.asarray(big_xy, dtype=np.float64).reshape(-1, 2)
     if len(pts) < 2:
@@ -71,13 +72,14 @@ def line_from_cones(
     d = pts - np.array([x, y])
     s, lat = d @ heading, d @ lateral
     ok = (s >= min_ahead_m) & (s <= max_ahead_m) & (np.abs(lat) <= max_lateral_m)
-    if not ok.any():
-        return None
-    s0 = s[ok].min()
-    ok &= s <= s0 + cluster_m
-    left, right = pts[ok & (lat > 0.0)], pts[ok & (lat <= 0.0)]
-    if len(left) == 0 or len(right) == 0:
-        return None
+    while True:  # the nearest cluster with cones on both sides: a one-sided one is no line
+        if not ok.any():
+            return None
+        cluster = ok & (s <= s[ok].min() + cluster_m)
+        left, right = pts[cluster & (lat > 0.0)], pts[cluster & (lat <= 0.0)]
+        if len(left) and len(right):
+            break
+        ok &= ~cluster
     if len(left) != len(right):  # a cone of a pair unseen: its side's centroid would tilt the line
         left, right = _opposite_pairs(left, right, heading)
     lc, rc = left.mean(axis=0), right.mean(axis=0)
