@@ -21,6 +21,9 @@ from test_viz_mcap import read_log
 # outage would (1 m at 10 m/s: 100 ms). A quiet machine sends at most 20-30 ms late.
 _CONFIG = load_stack_config()
 STALL_MS = 1000.0 * _CONFIG.watchdog.pose_jump_m / _CONFIG.planning.local.profile.max_speed_mps
+# The simulator's VCU thread woken this late (the AI's VCU-silence limit less one 10 ms cycle):
+# the machine held it off, and the AI saw the VCU silent, as it would a lost bus.
+VCU_STALL_MS = 1000.0 * (_CONFIG.can.ai.vcu_timeout_s - _CONFIG.can.vcu.period_s)
 ATTEMPTS = 3
 
 
@@ -32,13 +35,14 @@ def wire_run(tmp_path_factory) -> WireOutcome:
     late = []
     for k in range(ATTEMPTS):
         outcome = run_on_the_wire(tmp_path_factory.mktemp(f"wire{k}"))
-        report = json.loads((outcome.sim_dir / "report.json").read_text())
-        late.append(report["wire"]["sent"]["send_late_ms_max"])
-        if late[-1] <= STALL_MS:
+        sent = json.loads((outcome.sim_dir / "report.json").read_text())["wire"]["sent"]
+        late.append((sent["send_late_ms_max"], sent["vcu_late_ms_max"]))
+        if late[-1][0] <= STALL_MS and late[-1][1] <= VCU_STALL_MS:
             return outcome
-    behind = ", ".join(f"{ms:.0f}" for ms in late)
-    pytest.skip(f"the machine could not hold real time: the simulator fell behind the wall "
-                f"clock by {behind} ms (limit {STALL_MS:g})")  # fmt: skip
+    behind = ", ".join(f"{a:.0f} and {b:.0f}" for a, b in late)
+    pytest.skip(f"the machine could not hold real time: the simulator's sends and its VCU "
+                f"thread fell behind the wall clock by {behind} ms (limits {STALL_MS:g} and "
+                f"{VCU_STALL_MS:g})")  # fmt: skip
 
 
 @pytest.mark.e2e

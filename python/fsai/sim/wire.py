@@ -198,7 +198,8 @@ def _loop(sim: Simulator, vcu: VcuThread, senders: Senders, run, opts: WireOptio
     run.wall_s = time.monotonic() - mono0
     stats = vcu.runner.stats
     run.sent = dict(senders.sent, vcu_cycles=stats.cycles, vcu_send_errors=stats.send_errors,
-                    send_late_ms_max=release.late_s * 1e3)  # fmt: skip
+                    send_late_ms_max=release.late_s * 1e3,
+                    vcu_late_ms_max=max(stats.lateness_s, default=0.0) * 1e3)  # fmt: skip
 
 
 def _sentences(fix: GnssFix, offset: float, heading_rad: float) -> list[str]:
