@@ -17,7 +17,7 @@ Ray order is ring-major, as in ``synthetic_lidar``: row ``i`` is ring ``i // n_a
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Protocol
+from typing import Protocol
 
 import numpy as np
 import pybullet as p
@@ -28,6 +28,7 @@ from fsai.msgs import PointCloud
 from fsai.sim.sensor_config import LidarSensorConfig
 from fsai.sim.synthetic_lidar import LidarModel, SweepMotion
 from fsai.sim.world import RAYS_WITHOUT_CAR, World
+from fsai.track.layout import Pose
 
 LABEL_GROUND = -1
 LABEL_CAR = -2
@@ -53,12 +54,6 @@ def world_from_base(pose: PlanarPose) -> np.ndarray:
     transform[:2, :2] = ((c, -s), (s, c))
     transform[:2, 3] = (pose.x, pose.y)
     return transform
-
-
-class _At(NamedTuple):
-    x: float
-    y: float
-    yaw: float
 
 
 def _spans_meet(lo: np.ndarray, hi: np.ndarray, columns: np.ndarray) -> np.ndarray:
@@ -241,7 +236,7 @@ class LidarSensor:
                 continue
             middle = 0.5 * (times[columns].min() + times[columns].max())
             moved = self._moved(base_pose, *motion.offsets(np.array([middle])))
-            wtl = world_from_base(_At(*(float(v[0]) for v in moved))) @ self.mount
+            wtl = world_from_base(Pose(*(float(v[0]) for v in moved))) @ self.mount
             travel = float(np.max(np.linalg.norm(origins[columns] - wtl[:3, 3], axis=1)))
             turn = float(np.max(np.abs(motion.yaw_rate * (times[columns] - middle))))
             mask = np.zeros(self.n_cols, dtype=bool)

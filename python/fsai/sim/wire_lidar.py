@@ -194,7 +194,7 @@ class HeliosEncoder:
         n = self.columns
         k = np.arange(n)
         azimuth = (self._first_cdeg + k * self.step_cdeg) % 36000
-        column = self.firing_columns()
+        column = (n - azimuth // self.step_cdeg) % n  # as firing_columns(), from this azimuth
         ring = LASERS - 1 - np.arange(LASERS)  # by channel
         rows = ring[None, :] * n + column[:, None]  # (F, 16)
         pts = cloud.points[rows].astype(np.float64)
