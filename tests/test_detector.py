@@ -14,18 +14,23 @@ import numpy as np
 import pytest
 
 from fsai.config import ConfigError
+from fsai.perception import detector as detector_module
 from fsai.perception.camera import detect_with_hints
 from fsai.perception.detector import (
     DETECTION_DTYPE,
     ConeDetector,
     DetectorConfig,
     DetectorModelError,
+    GpuOptions,
     Letterbox,
     boxes_xyxy,
     decode,
     letterbox_blob,
     load_detector_settings,
     nms,
+    provider_names,
+    provider_options,
+    usable_providers,
 )
 from onnx_models import constant_model, yolo_rows
 
@@ -317,6 +322,80 @@ def test_no_model_file_says_so(tmp_path: Path) -> None:
         assert isinstance(err.value, ValueError)
 
 
+# -- execution providers -------------------------------------------------------------------
+
+
+def test_provider_names_resolve_aliases_and_end_on_the_cpu() -> None:
+    assert provider_names(("tensorrt", "cuda")) == [
+        "TensorrtExecutionProvider",
+        "CUDAExecutionProvider",
+        "CPUExecutionProvider",
+    ]
+    assert provider_names(("CPUExecutionProvider", "cpu")) == ["CPUExecutionProvider"]
+    assert usable_providers(provider_names(("cuda",)), ["CPUExecutionProvider"]) == (
+        ["CPUExecutionProvider"],
+        ["CUDAExecutionProvider"],
+    )
+
+
+def test_gpu_options_reach_onnx_runtime_as_strings(tmp_path: Path) -> None:
+    cache = tmp_path / "trt"
+    gpu = GpuOptions(device_id=1, tensorrt_fp16=False, tensorrt_engine_cache=str(cache))
+    assert provider_options("CUDAExecutionProvider", gpu) == {"device_id": "1"}
+    assert provider_options("TensorrtExecutionProvider", gpu) == {
+        "device_id": "1",
+        "trt_fp16_enable": "False",
+        "trt_engine_cache_enable": "True",
+        "trt_engine_cache_path": str(cache.resolve()),
+    }
+    assert cache.is_dir()
+    assert provider_options("CPUExecutionProvider", gpu) == {}
+
+
+def test_a_missing_provider_falls_back_to_the_cpu_saying_so(tmp_path: Path) -> None:
+    path = constant_model(tmp_path / "m.onnx", yolo_rows([(10, 10, 4, 4)], [0], [0.9]))
+    config = dataclasses.replace(CONFIG, execution_providers=("tensorrt", "cuda"))
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"TensorrtExecutionProvider, CUDAExecutionProvider "
+        r"not in this ONNX Runtime .* runs on CPUExecutionProvider",
+    ):
+        det = ConeDetector(config, model_path=path)
+    assert det.providers == ("CPUExecutionProvider",)
+    assert len(det.detect(IMAGE)) == 1
+
+
+def test_a_provider_that_cannot_start_falls_back_to_the_cpu(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A provider the wheel lists but whose session fails (no CUDA library on the machine)."""
+    path = constant_model(tmp_path / "m.onnx", yolo_rows([(10, 10, 4, 4)], [0], [0.9]))
+    tried: list[list[str]] = []
+    real = ConeDetector._new_session
+
+    def new_session(self, model, options, providers):
+        tried.append(list(providers))
+        if "CUDAExecutionProvider" in providers:
+            raise RuntimeError("libcublasLt.so.12: cannot open shared object file")
+        return real(self, model, options, providers)
+
+    monkeypatch.setattr(
+        detector_module.ort,
+        "get_available_providers",
+        lambda: ["CUDAExecutionProvider", "CPUExecutionProvider"],
+    )
+    monkeypatch.setattr(ConeDetector, "_new_session", new_session)
+    config = dataclasses.replace(CONFIG, execution_providers=("cuda",))
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"CUDAExecutionProvider could not start "
+        r"\(libcublasLt.*runs on CPUExecutionProvider",
+    ):
+        det = ConeDetector(config, model_path=path)
+    assert tried == [["CUDAExecutionProvider", "CPUExecutionProvider"], ["CPUExecutionProvider"]]
+    assert det.providers == ("CPUExecutionProvider",)
+
+
 # -- bad images -----------------------------------------------------------------------------
 
 
@@ -360,6 +439,9 @@ def test_packaged_config_equals_the_defaults() -> None:
         ("inference: {roi_top_fraction: .nan}\n", "roi_top_fraction: must be finite"),
         ("evaluation: {latency_repeat: 0}\n", "at least 1"),
         ("detector: {}\n", "detector.detector: unknown parameter"),
+        ("inference: {execution_providers: [cudda]}\n", "unknown provider 'cudda'"),
+        ("inference: {execution_providers: []}\n", "execution_providers: expected a list"),
+        ("inference: {gpu: {device_id: -1}}\n", "gpu.device_id: out of range"),
     ],
 )
 def test_bad_config_names_the_key(tmp_path: Path, text: str, message: str) -> None:

@@ -26,7 +26,16 @@ inference:
   # where the CPU is shared.
   intra_op_threads: 2
   allow_spinning: true
-  execution_providers: [CPUExecutionProvider]  # e.g. [CUDAExecutionProvider, CPUExecutionProvider]
+  # Where the network runs, in order of preference: ONNX Runtime's provider names or cpu, cuda,
+  # tensorrt, openvino. A provider this ONNX Runtime lacks (the CPU wheel has only the CPU; the
+  # Jetson's, from NVIDIA's Jetson Zoo, has TensorRT and CUDA), or one that cannot start, is
+  # passed over with a warning saying what runs instead; the CPU is always the last resort.
+  # On the Jetson: [tensorrt, cuda, cpu].
+  execution_providers: [cpu]
+  gpu:  # the CUDA and TensorRT providers' options
+    device_id: 0
+    tensorrt_fp16: true
+    tensorrt_engine_cache: build/tensorrt  # the engine TensorRT builds on its first start; '': none
   # class id -> name, the issue's order (as the seed paper's detector and the FSOCO-trained models)
   class_names: [orange, yellow, blue, large_orange, unknown]
 
