@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fsai.config import ConfigError
-from fsai.perception import detector as detector_module
+from fsai.perception import onnx_session
 from fsai.perception.camera import detect_with_hints
 from fsai.perception.detector import (
     DETECTION_DTYPE,
@@ -28,10 +28,8 @@ from fsai.perception.detector import (
     letterbox_blob,
     load_detector_settings,
     nms,
-    provider_names,
-    provider_options,
-    usable_providers,
 )
+from fsai.perception.onnx_session import provider_names, provider_options, usable_providers
 from onnx_models import constant_model, yolo_rows
 
 # the constant models' boxes below are placed for the whole image in a 640 x 384 input
@@ -371,20 +369,20 @@ def test_a_provider_that_cannot_start_falls_back_to_the_cpu(
     """A provider the wheel lists but whose session fails (no CUDA library on the machine)."""
     path = constant_model(tmp_path / "m.onnx", yolo_rows([(10, 10, 4, 4)], [0], [0.9]))
     tried: list[list[str]] = []
-    real = ConeDetector._new_session
+    real = onnx_session.new_session
 
-    def new_session(self, model, options, providers):
+    def new_session(model, options, providers, gpu):
         tried.append(list(providers))
         if "CUDAExecutionProvider" in providers:
             raise RuntimeError("libcublasLt.so.12: cannot open shared object file")
-        return real(self, model, options, providers)
+        return real(model, options, providers, gpu)
 
     monkeypatch.setattr(
-        detector_module.ort,
+        onnx_session.ort,
         "get_available_providers",
         lambda: ["CUDAExecutionProvider", "CPUExecutionProvider"],
     )
-    monkeypatch.setattr(ConeDetector, "_new_session", new_session)
+    monkeypatch.setattr(onnx_session, "new_session", new_session)
     config = dataclasses.replace(CONFIG, execution_providers=("cuda",))
     with pytest.warns(
         RuntimeWarning,

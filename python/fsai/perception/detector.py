@@ -16,11 +16,8 @@ last image, ``ConeDetector.non_finite_total`` since the detector was made, and a
 first time. A file ONNX Runtime cannot load, or a model of another shape, is a
 :class:`DetectorModelError` naming the file.
 
-Where it runs is `execution_providers`, in order of preference (ONNX Runtime's names, or cpu, cuda,
-tensorrt, openvino): a provider this ONNX Runtime lacks, or one whose session cannot start (a
-missing CUDA library), is passed over with a warning naming it and what runs instead; the CPU is
-always the last resort. A name ONNX Runtime does not know at all is a ConfigError (a typo).
-`ConeDetector.providers` is what the session runs on.
+Where it runs is `execution_providers`, in order of preference, the CPU the last resort
+(fsai.perception.onnx_session); `ConeDetector.providers` is what the session runs on.
 """
 
 from __future__ import annotations
@@ -36,10 +33,16 @@ from typing import Any
 
 import cv2
 import numpy as np
-import onnxruntime as ort
 
 from fsai.cones import CLASS_NAMES
 from fsai.config import ConfigError
+from fsai.perception.onnx_session import (
+    DetectorModelError,
+    GpuOptions,
+    open_session,
+    provider_names,
+    session_options,
+)
 
 DETECTION_DTYPE = np.dtype(
     [
@@ -52,30 +55,7 @@ DETECTION_DTYPE = np.dtype(
     ]
 )
 MODELS_DIR = Path(__file__).resolve().parent  # relative model paths start here
-CPU_PROVIDER = "CPUExecutionProvider"
-PROVIDER_ALIASES = {
-    "cpu": CPU_PROVIDER,
-    "cuda": "CUDAExecutionProvider",
-    "tensorrt": "TensorrtExecutionProvider",
-    "openvino": "OpenVINOExecutionProvider",
-}
 log = logging.getLogger(__name__)
-
-
-class DetectorModelError(ValueError):
-    """A model file the detector cannot use (not an ONNX model, or one of another input or
-    output shape): the message names the file and what is wrong."""
-
-
-@dataclass
-class GpuOptions:
-    """The GPU providers' options (section inference.gpu): ONNX Runtime's CUDA and TensorRT."""
-
-    device_id: int = 0
-    tensorrt_fp16: bool = True  # TensorRT builds its engine in half precision
-    # where TensorRT keeps the engine it builds (the first start on a Jetson takes minutes); ''
-    # builds it again at every start. Relative paths are taken from the working directory.
-    tensorrt_engine_cache: str = "build/tensorrt"
 
 
 @dataclass
@@ -170,50 +150,6 @@ def check_config(config: DetectorConfig) -> None:
     if config.gpu.device_id < 0:
         raise ConfigError(f"inference.gpu.device_id: out of range, got {config.gpu.device_id}")
     provider_names(config.execution_providers)
-
-
-def provider_names(requested: tuple[str, ...]) -> list[str]:
-    """ONNX Runtime's names for the configured providers (aliases resolved, order kept, the CPU
-    appended as the last resort); a name ONNX Runtime does not know is a ConfigError."""
-    known = set(ort.get_all_providers())
-    names: list[str] = []
-    for name in requested:
-        full = PROVIDER_ALIASES.get(name.lower(), name)
-        if full not in known:
-            raise ConfigError(
-                f"inference.execution_providers: unknown provider {name!r} (ONNX Runtime's "
-                f"names: {sorted(known)}; or one of {sorted(PROVIDER_ALIASES)})"
-            )
-        if full not in names:
-            names.append(full)
-    if CPU_PROVIDER not in names:
-        names.append(CPU_PROVIDER)
-    return names
-
-
-def provider_options(name: str, gpu: GpuOptions) -> dict[str, str]:
-    """ONNX Runtime's options for one provider (strings, as it takes them)."""
-    if name == "CUDAExecutionProvider":
-        return {"device_id": str(gpu.device_id)}
-    if name == "TensorrtExecutionProvider":
-        options = {"device_id": str(gpu.device_id), "trt_fp16_enable": str(gpu.tensorrt_fp16)}
-        if gpu.tensorrt_engine_cache:
-            Path(gpu.tensorrt_engine_cache).mkdir(parents=True, exist_ok=True)
-            options["trt_engine_cache_enable"] = "True"
-            options["trt_engine_cache_path"] = str(Path(gpu.tensorrt_engine_cache).resolve())
-        return options
-    return {}
-
-
-def usable_providers(wanted: list[str], available: list[str]) -> tuple[list[str], list[str]]:
-    """The wanted providers this ONNX Runtime has (order kept; the CPU always), and the ones it
-    lacks."""
-    usable = [p for p in wanted if p in available or p == CPU_PROVIDER]
-    return usable, [p for p in wanted if p not in usable]
-
-
-def _fallback_warning(message: str) -> None:
-    warnings.warn(message, RuntimeWarning, stacklevel=4)
 
 
 # ------------------------------------------------------------------------------------------
@@ -412,7 +348,8 @@ class ConeDetector:
                 "set inference.model in detector.yaml"
             )
         self.model_path = path
-        self.session = self._session(path)
+        options = session_options(self.config.intra_op_threads, self.config.allow_spinning)
+        self.session = open_session(path, options, self.config.execution_providers, self.config.gpu)
         self.providers: tuple[str, ...] = tuple(self.session.get_providers())
         log.info("detector: %s on %s", path.name, ", ".join(self.providers))
         inp = self.session.get_inputs()[0]
@@ -439,56 +376,6 @@ class ConeDetector:
             raise DetectorModelError(f"{path}: {e}") from e
         self.stats: dict[str, float] = {}
         self.non_finite_total = 0  # candidates with NaN or inf values dropped, all images
-
-    def _session(self, path: Path) -> ort.InferenceSession:
-        options = ort.SessionOptions()
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        options.intra_op_num_threads = self.config.intra_op_threads
-        options.inter_op_num_threads = 1
-        spinning = "1" if self.config.allow_spinning else "0"
-        options.add_session_config_entry("session.intra_op.allow_spinning", spinning)
-        wanted = provider_names(self.config.execution_providers)
-        providers, missing = usable_providers(wanted, ort.get_available_providers())
-        if missing:
-            _fallback_warning(
-                f"inference.execution_providers: {', '.join(missing)} not in this ONNX Runtime "
-                f"({ort.__version__}, {ort.get_device()}: it has "
-                f"{', '.join(ort.get_available_providers())}); the detector runs on "
-                f"{', '.join(providers)}"
-            )
-        try:
-            session = self._new_session(path, options, providers)
-        except Exception as e:  # onnxruntime raises its own types
-            if providers == [CPU_PROVIDER]:
-                raise DetectorModelError(
-                    f"not an ONNX model: {path} (ONNX Runtime cannot load it: {e})"
-                ) from e
-            _fallback_warning(
-                f"inference.execution_providers: {', '.join(providers[:-1])} could not start "
-                f"({e}); the detector runs on {CPU_PROVIDER}"
-            )
-            return self._session_on_cpu(path, options)
-        if session.get_providers()[0] != providers[0]:  # ONNX Runtime dropped it itself
-            _fallback_warning(
-                f"inference.execution_providers: ONNX Runtime did not start {providers[0]}; the "
-                f"detector runs on {', '.join(session.get_providers())}"
-            )
-        return session
-
-    def _new_session(
-        self, path: Path, options: ort.SessionOptions, providers: list[str]
-    ) -> ort.InferenceSession:
-        with_options = [(p, provider_options(p, self.config.gpu)) for p in providers]
-        return ort.InferenceSession(str(path), options, providers=with_options)
-
-    def _session_on_cpu(self, path: Path, options: ort.SessionOptions) -> ort.InferenceSession:
-        try:
-            return self._new_session(path, options, [CPU_PROVIDER])
-        except Exception as e:  # onnxruntime raises its own types for a bad file
-            raise DetectorModelError(
-                f"not an ONNX model: {path} (ONNX Runtime cannot load it: {e})"
-            ) from e
 
     def _input_hw(self, shape: list[Any]) -> tuple[int, int]:
         h, w = _static(shape[2]), _static(shape[3])
