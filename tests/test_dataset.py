@@ -23,6 +23,7 @@ from fsai.training.dataset_config import (
     dataset_config_from_mapping,
     load_dataset_config,
 )
+from fsai.training.randomisation import distort_points
 
 CAMERA = CameraConfig(parallel_right_eye=False)
 POSE = Pose(0.0, 0.0, 0.0)
@@ -38,7 +39,7 @@ OPEN_CONES = [
 
 def _tiny_config() -> DatasetConfig:
     cfg = load_dataset_config()
-    cfg.images, cfg.unseen_images, cfg.images_per_world = 10, 2, 4
+    cfg.images, cfg.unseen_images, cfg.hard_images, cfg.images_per_world = 10, 2, 4, 4
     return cfg
 
 
@@ -110,7 +111,7 @@ def test_hidden_and_far_cones_get_no_box() -> None:
 
 def test_files_labels_and_meta_agree(dataset: Path) -> None:
     meta = json.loads((dataset / "meta.json").read_text())
-    assert meta["counts"] == {"train": 8, "val": 1, "test": 1, "unseen": 2}
+    assert meta["counts"] == {"train": 8, "val": 1, "test": 1, "unseen": 2, "hard": 4}
     assert meta["class_names"] == list(CLASS_NAMES)
     data = (dataset / "data.yaml").read_text()
     for i, name in enumerate(CLASS_NAMES):
@@ -129,6 +130,11 @@ def test_files_labels_and_meta_agree(dataset: Path) -> None:
         if split == "unseen":
             assert record["track"] in cfg.scenes.unseen_tracks
             assert record["lighting"] in cfg.scenes.unseen_lighting
+            assert not record["randomised"]
+        elif split == "hard":
+            assert record["track"] in cfg.scenes.unseen_tracks
+            assert record["lighting"] in cfg.scenes.hard_lighting
+            assert record["randomised"] and "k1" in record["randomisation"]
         else:
             assert record["track"] not in cfg.scenes.unseen_tracks
             assert record["lighting"] in cfg.scenes.train_lighting
@@ -149,6 +155,9 @@ def test_files_labels_and_meta_agree(dataset: Path) -> None:
                 continue
             x, y, z = box["base_optical_m"]
             u, v = k[0, 0] * x / z + k[0, 2] + 0.5, k[1, 1] * y / z + k[1, 2] + 0.5
+            if record["randomised"]:  # the lens distortion moved the pixels and the box
+                k1 = record["randomisation"]["k1"]
+                ((u, v),) = distort_points(np.array([[u, v]]), (360, 640), k1)
             assert x0 - 0.5 <= u <= x1 + 0.5
             assert (y0 + y1) / 2.0 <= v <= y1 + 1.0  # the plate's front edge is lower
             labelled += 1

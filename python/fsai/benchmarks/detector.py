@@ -3,8 +3,10 @@
 Quality on a YOLO-format data set of `python -m fsai.training.dataset` (rendered into a
 temporary folder when no --data is given): COCO-style mAP50 and mAP50-95, class accuracy,
 precision and recall at the configured confidence, recall by range, on the held-out `test`
-split (keys without a suffix) and on `unseen` (suffix `_unseen`: tracks and lighting that
-training never saw). Cones visible but too small to label are ignored, not counted as false.
+split (keys without a suffix), on `unseen` (suffix `_unseen`: tracks and lighting that
+training never saw) and on `hard` (suffix `_hard`: the unseen tracks in every lighting, the
+worlds and images domain-randomised; also per lighting preset, `_hard_<preset>`). Cones
+visible but too small to label are ignored, not counted as false.
 Speed: the whole `detect()` (letterbox, network, decode, NMS) on 640 x 360 images on this CPU,
 on one ONNX Runtime thread (the baseline) and on the configured threads, in the same run.
 Plots (PR curves, F1 against confidence, confusion matrices) go to --plots.
@@ -40,7 +42,8 @@ from fsai.training.detection_metrics import (
     DetectionScores,
 )
 
-SPLITS = {"test": "", "unseen": "_unseen"}  # split -> key suffix
+SPLITS = {"test": "", "unseen": "_unseen", "hard": "_hard"}  # split -> key suffix
+BY_LIGHTING = ("hard",)  # splits also scored per lighting preset (suffix _hard_<preset>)
 LATENCY_HW = (360, 640)  # the camera's image size that latency is quoted at
 DEFAULT_PLOTS = Path("build/bench/detector")
 
@@ -54,6 +57,7 @@ class Sample:
     truth_classes: np.ndarray  # (M,)
     ignore_boxes: np.ndarray  # (K, 4) visible cones without a label
     truth_ranges_m: np.ndarray | None  # (M,) from the camera, when meta.json has them
+    lighting: str = ""  # the preset it was rendered under, when meta.json says
 
 
 def read_image(path: Path) -> np.ndarray:
@@ -101,7 +105,8 @@ def load_split(data: Path, split: str, limit: int = 0) -> list[Sample]:
             if len(labelled) == len(boxes):  # the label file's lines, in the same order
                 ranges = np.array([np.hypot(c["base_optical_m"][0], c["base_optical_m"][2])
                                    for c in labelled])  # fmt: skip
-        samples.append(Sample(path, boxes, classes, ignore.reshape(-1, 4), ranges))
+        lighting = record.get("lighting", "") if record is not None else ""
+        samples.append(Sample(path, boxes, classes, ignore.reshape(-1, 4), ranges, lighting))
     return samples
 
 
@@ -114,25 +119,37 @@ def render_dataset(out: Path, settings: DetectorSettings, seed: int) -> Path:
     config.images = settings.evaluation.render_test_images
     config.split_fractions = (0.0, 0.0, 1.0)  # all of them test images: none to train on
     config.unseen_images = settings.evaluation.render_unseen_images
+    config.hard_images = settings.evaluation.render_hard_images
     dataset.build_dataset(out, config, seed=seed, workers=1, progress=False)
     return out
 
 
 def evaluate(
-    detector: ConeDetector, samples: list[Sample], settings: DetectorSettings
-) -> tuple[DetectionEvaluator, DetectionScores]:
-    """Every box the detector scores above the evaluation threshold, against the truth."""
+    detector: ConeDetector, samples: list[Sample], settings: DetectorSettings,
+    detections: list[np.ndarray] | None = None,
+) -> tuple[DetectionEvaluator, DetectionScores]:  # fmt: skip
+    """Every box the detector scores above the evaluation threshold, against the truth
+    (`detections`: the detector's boxes of each sample, when already found)."""
     ev = settings.evaluation
     evaluator = DetectionEvaluator(
         detector.num_classes, detector.config.confidence_threshold, ev.match_iou
     )
-    for s in samples:
-        dets = detector.detect(read_image(s.image_path), ev.confidence_threshold)
+    if detections is None:
+        detections = detect_all(detector, samples, settings)
+    for s, dets in zip(samples, detections, strict=True):
         evaluator.add(
             boxes_xyxy(dets), dets["confidence"], dets["class_id"], s.truth_boxes,
             s.truth_classes, s.ignore_boxes, s.truth_ranges_m,
         )  # fmt: skip
     return evaluator, evaluator.result()
+
+
+def detect_all(
+    detector: ConeDetector, samples: list[Sample], settings: DetectorSettings
+) -> list[np.ndarray]:
+    """The detector's boxes on each sample, down to the evaluation's threshold."""
+    threshold = settings.evaluation.confidence_threshold
+    return [detector.detect(read_image(s.image_path), threshold) for s in samples]
 
 
 def time_detect(
@@ -269,7 +286,7 @@ def run(
             data = render_dataset(Path(tmp), settings, seed)
             ev = settings.evaluation
             source = f"rendered ({ev.render_test_images} test + {ev.render_unseen_images} unseen"
-            source += f" images, seed {seed})"
+            source += f" + {ev.render_hard_images} hard images, seed {seed})"
         else:
             source = str(data)
         return _run(data, source, model, plots, limit, settings)
@@ -293,11 +310,17 @@ def _run(
         plots.mkdir(parents=True, exist_ok=True)
     test_samples: list[Sample] = []
     for split, suffix in SPLITS.items():
+        if split != "test" and not any((data / "images" / split).glob("*.png")):
+            result[f"images{suffix}"] = 0  # a data set without this split
+            continue
         samples = load_split(data, split, limit)
         if split == "test":
             test_samples = samples
-        evaluator, scores = evaluate(detector, samples, settings)
+        detections = detect_all(detector, samples, settings)
+        evaluator, scores = evaluate(detector, samples, settings, detections)
         result.update(_quality_keys(evaluator, scores, names, settings, suffix))
+        if split in BY_LIGHTING:
+            result.update(_by_lighting(detector, samples, detections, settings, suffix))
         if plots is not None:
             plot_pr_curves(scores, names, plots / f"pr_curve{suffix}.png")
             plot_f1_curves(scores, names, plots / f"f1_confidence{suffix}.png")
@@ -306,6 +329,24 @@ def _run(
     if plots is not None:
         result["plots"] = str(plots)
     return result
+
+
+def _by_lighting(
+    detector: ConeDetector, samples: list[Sample], detections: list[np.ndarray],
+    settings: DetectorSettings, suffix: str,
+) -> dict[str, object]:  # fmt: skip
+    """map50 and class accuracy of the samples of each lighting preset (suffix_<preset>)."""
+    out: dict[str, object] = {}
+    for lighting in sorted({s.lighting for s in samples if s.lighting}):
+        group = [i for i, s in enumerate(samples) if s.lighting == lighting]
+        _, scores = evaluate(
+            detector, [samples[i] for i in group], settings, [detections[i] for i in group]
+        )
+        key = f"{suffix}_{lighting}"
+        out[f"images{key}"] = scores.n_images
+        out[f"map50{key}"] = scores.map50
+        out[f"class_accuracy{key}"] = scores.class_accuracy
+    return out
 
 
 def _latency(

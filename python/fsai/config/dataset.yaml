@@ -4,6 +4,7 @@
 
 images: 2500  # train + val + test, split by split_fractions
 unseen_images: 300  # the held-out split: unseen_tracks under unseen_lighting only
+hard_images: 0  # the randomised held-out split: unseen_tracks, hard_lighting (all four)
 split_fractions: [0.8, 0.1, 0.1]  # train, val, test (the seed paper's split)
 images_per_world: 8  # car poses rendered per built world (track + distractors + ground)
 png_compress_level: 1  # 0..9: 1 writes a 640 x 360 image in ~25 ms, 6 in ~70 ms (5 % smaller)
@@ -29,6 +30,7 @@ scenes:
   unseen_tracks: [fssim_acceleration, fssim_fsg, fssim_fsi, fssim_skidpad, fssim_thin]
   train_lighting: [noon, low_sun, dusk]  # presets of sensors.yaml, jittered per image
   unseen_lighting: [overcast]
+  hard_lighting: [noon, low_sun, dusk, overcast]
   # distractors, per world: grey cones of unknown colour (class 4) and loose small orange cones
   # (grey cones are 9 % of the boxes of seed 7's 4000 images with these ranges, orange 8 %)
   unknown_cones_range: [4.0, 20.0]  # uniform count, rounded down
@@ -63,3 +65,25 @@ lighting:  # per image, around the chosen preset
   noise_scale_range: [0.5, 1.6]
   glare_scale_range: [0.0, 1.5]
   visibility_scale_range: [0.6, 1.6]
+
+randomisation:  # domain randomisation (fsai.training.randomisation): worlds and images
+  probability: 0.5  # of a train, val or test world being randomised; hard: always; unseen: never
+  ground_tint_range: [0.85, 1.15]  # per channel, on the asphalt grey
+  cone_wear_range: [0.0, 0.35]  # a colour's body mixed towards dirt, per world
+  stripe_wear_range: [0.0, 0.4]
+  marks_range: [0.0, 14.0]  # painted lines and tar patches on the ground, per world
+  grass_patches_range: [0.0, 6.0]  # grass and gravel beyond the track
+  people_range: [0.0, 4.0]
+  barriers_range: [0.0, 6.0]
+  cars_range: [0.0, 2.0]
+  object_distance_range_m: [2.5, 14.0]  # from a random track cone
+  object_clearance_m: 1.5  # from every cone
+  sky_jitter: 0.15  # each sky and haze channel scaled by 1 +- this
+  white_balance_range: [0.85, 1.15]  # per channel gain
+  vignetting_range: [0.0, 0.4]  # brightness lost at the corners
+  distortion_k1_range: [-0.06, 0.03]  # residual radial distortion after rectification
+  motion_blur_probability: 0.3
+  motion_blur_max_px: 7.0
+  noise_std_range: [0.0, 0.03]  # of full scale, added
+  jpeg_probability: 0.5
+  jpeg_quality_range: [35.0, 95.0]

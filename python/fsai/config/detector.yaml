@@ -49,3 +49,4 @@ evaluation:  # python -m fsai.bench detector
   # its own seed), every seen-kind image in the test split (~12 images/s on one core)
   render_test_images: 60
   render_unseen_images: 60
+  render_hard_images: 60  # domain-randomised, every lighting (fsai.training.randomisation)

@@ -95,6 +95,7 @@ class EvaluationConfig:
     range_band_edges_m: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 60.0)
     render_test_images: int = 60
     render_unseen_images: int = 60
+    render_hard_images: int = 60
 
 
 @dataclass
@@ -126,8 +127,8 @@ def _check_evaluation(ev: EvaluationConfig) -> None:
     edges = ev.range_band_edges_m
     if len(edges) < 2 or np.any(np.diff(edges) <= 0.0):
         raise ConfigError("evaluation.range_band_edges_m: expected two or more rising ranges")
-    if ev.render_test_images < 1 or ev.render_unseen_images < 1:
-        raise ConfigError("evaluation: render_test_images and render_unseen_images must be >= 1")
+    if min(ev.render_test_images, ev.render_unseen_images, ev.render_hard_images) < 1:
+        raise ConfigError("evaluation: render_test_images, _unseen_images, _hard_images >= 1")
 
 
 def check_config(config: DetectorConfig) -> None:

@@ -51,7 +51,7 @@ from fsai.frames import load_frames_config
 from fsai.sim.camera_sensor import StereoCamera
 from fsai.sim.sensor_config import SensorsConfig, load_sensors_config
 from fsai.sim.world import World
-from fsai.training.box_labels import ConeBox, render_labelled
+from fsai.training.box_labels import ConeBox, LabelledImage, render_labelled
 from fsai.training.dataset_config import DatasetConfig, load_dataset_config
 from fsai.training.dataset_scenes import (
     _uniform,
@@ -63,8 +63,14 @@ from fsai.training.dataset_scenes import (
     knock_over_cones,
     sample_pose,
 )
+from fsai.training.randomisation import (
+    randomise_image,
+    randomise_sky,
+    randomise_world,
+    randomise_world_config,
+)
 
-SPLITS = ("train", "val", "test", "unseen")
+SPLITS = ("train", "val", "test", "unseen", "hard")
 
 
 # --------------------------------------------------------------------------------------------
@@ -90,6 +96,7 @@ def plan_worlds(cfg: DatasetConfig, seed: int) -> list[WorldJob]:
     val = round(cfg.images * fractions[1])
     counts = {"train": train, "val": val, "test": cfg.images - train - val}
     counts["unseen"] = cfg.unseen_images
+    counts["hard"] = cfg.hard_images
     jobs, next_id = [], 0
     for split in SPLITS:
         left, index = counts[split], 0
@@ -109,16 +116,27 @@ def render_world(
 ) -> list[dict[str, Any]]:
     """Build one world, render and write its images and labels; their meta records."""
     rng = _rng(job)
+    # the randomisation's own stream: the scenes of a seed stay as they were without it
+    rnd = np.random.default_rng([job.seed, SPLITS.index(job.split), job.world_index, 1])
+    randomised = job.split == "hard" or (
+        job.split != "unseen" and rnd.random() < cfg.randomisation.probability
+    )
     scenes = cfg.scenes
     track = add_distractors(choose_track(job.split, job.world_index, scenes, rng), scenes, rng)
     grey = _uniform(rng, scenes.ground_grey_range)
     world_cfg = dataclasses.replace(sensors.world, ground_rgb=(grey, grey, grey * 1.02))
-    lighting = scenes.unseen_lighting if job.split == "unseen" else scenes.train_lighting
+    if randomised:
+        world_cfg = randomise_world_config(world_cfg, cfg.randomisation, rnd)
+    lighting = {"unseen": scenes.unseen_lighting, "hard": scenes.hard_lighting}.get(
+        job.split, scenes.train_lighting
+    )
     camera_cfg = dataclasses.replace(sensors.camera, parallel_right_eye=False)
     frames = load_frames_config()
     records = []
     with World(track, config=world_cfg, body=frames.body) as world:
         fallen = {int(k) for k in knock_over_cones(world, scenes, rng)}
+        if randomised:
+            randomise_world(world, cfg.randomisation, rnd)
         camera = StereoCamera(world, camera_cfg, sensors.lighting, seed=int(rng.integers(2**31)))
         path = centre_path(world.track, cfg.poses.boundary_pair_max_m)
         for i in range(job.images):
@@ -126,7 +144,12 @@ def render_world(
             preset = jitter_lighting(camera.preset(name), cfg.lighting, rng)
             pose = sample_pose(path, track, cfg.poses, rng)
             mount = jitter_mount(frames.camera_left, cfg.poses, rng)
+            if randomised:
+                preset = randomise_sky(preset, cfg.randomisation, rnd)
             shot = render_labelled(camera, world, pose, preset, cfg.labels, mount, fallen)
+            draws: dict[str, object] = {}
+            if randomised:
+                shot, draws = _randomised_shot(shot, cfg, rnd)
             image_id = job.first_id + i
             stem = f"{image_id:06d}"
             image_file = f"images/{job.split}/{stem}.png"
@@ -148,10 +171,23 @@ def render_world(
                     "car_pose": [pose.x, pose.y, pose.yaw],
                     "base_T_optical": np.round(shot.base_T_optical, 9).tolist(),
                     "boxes": [_box_record(b) for b in shot.boxes],
+                    "randomised": randomised,
+                    "randomisation": draws,
                 }
             )
         camera.close()
     return records
+
+
+def _randomised_shot(
+    shot: LabelledImage, cfg: DatasetConfig, rng: np.random.Generator
+) -> tuple[LabelledImage, dict[str, object]]:
+    """The shot's image through the camera's randomised effects, its boxes moved with it."""
+    image, moved, draws = randomise_image(
+        shot.image, [b.box_px for b in shot.boxes], cfg.randomisation, rng
+    )
+    boxes = [dataclasses.replace(b, box_px=m) for b, m in zip(shot.boxes, moved, strict=True)]
+    return dataclasses.replace(shot, image=image, boxes=boxes), draws
 
 
 def write_png(path: Path, rgb: np.ndarray, compress_level: int) -> None:
@@ -219,6 +255,7 @@ def write_data_yaml(out: Path) -> Path:
         f"path: {out.resolve()}\n"
         "train: images/train\nval: images/val\ntest: images/test\n"
         "unseen: images/unseen  # held-out tracks and lighting (not an ultralytics key)\n"
+        "hard: images/hard  # held-out tracks, every lighting, randomised (nor is this)\n"
         f"nc: {len(CLASS_NAMES)}\nnames:\n{names}\n"
     )
     path = out / "data.yaml"
@@ -239,7 +276,8 @@ def build_dataset(
     sensors = sensors or load_sensors_config()
     out = Path(out)
     known = set(sensors.lighting)
-    for name in (*cfg.scenes.train_lighting, *cfg.scenes.unseen_lighting):
+    for name in (*cfg.scenes.train_lighting, *cfg.scenes.unseen_lighting,
+                 *cfg.scenes.hard_lighting):  # fmt: skip
         if name not in known:
             raise ConfigError(f"dataset: unknown lighting preset {name!r} ({', '.join(known)})")
     for split in SPLITS:
@@ -304,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, required=True, help="output folder")
     ap.add_argument("--images", type=int, help="train + val + test images (config: images)")
     ap.add_argument("--unseen", type=int, help="unseen images (config: unseen_images)")
+    ap.add_argument("--hard", type=int, help="hard images (config: hard_images)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1, help="render processes (default 1)")
     ap.add_argument("--config", type=Path, help="a dataset.yaml (default: the packaged one)")
@@ -320,6 +359,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg.images = a.images
     if a.unseen is not None:
         cfg.unseen_images = a.unseen
+    if a.hard is not None:
+        cfg.hard_images = a.hard
     summary = build_dataset(a.out, cfg, a.seed, a.workers, not a.no_progress, sensors)
     print(json.dumps(summary, indent=1))
     return 0

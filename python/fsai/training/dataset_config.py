@@ -13,6 +13,7 @@ from typing import Any
 
 from fsai.config import ConfigError, apply_mapping, default_path, load_yaml
 from fsai.training.box_labels import LabelRules
+from fsai.training.randomisation import RandomisationConfig
 
 
 @dataclass
@@ -45,6 +46,7 @@ class SceneConfig:
     )
     train_lighting: tuple[str, ...] = ("noon", "low_sun", "dusk")
     unseen_lighting: tuple[str, ...] = ("overcast",)
+    hard_lighting: tuple[str, ...] = ("noon", "low_sun", "dusk", "overcast")
     unknown_cones_range: tuple[float, float] = (4.0, 20.0)
     orange_cones_range: tuple[float, float] = (0.0, 10.0)
     distractor_distance_range_m: tuple[float, float] = (1.0, 6.0)
@@ -92,6 +94,7 @@ class DatasetConfig:
 
     images: int = 2500
     unseen_images: int = 300
+    hard_images: int = 0  # the randomised held-out split: unseen tracks, every lighting
     split_fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)
     images_per_world: int = 8
     png_compress_level: int = 1
@@ -99,9 +102,12 @@ class DatasetConfig:
     scenes: SceneConfig = field(default_factory=SceneConfig)
     poses: PoseConfig = field(default_factory=PoseConfig)
     lighting: LightingJitter = field(default_factory=LightingJitter)
+    randomisation: RandomisationConfig = field(default_factory=RandomisationConfig)
 
 
-_NAME_LISTS = ("train_tracks", "unseen_tracks", "train_lighting", "unseen_lighting")
+_NAME_LISTS = (
+    "train_tracks", "unseen_tracks", "train_lighting", "unseen_lighting", "hard_lighting"
+)  # fmt: skip
 
 
 def dataset_config_from_mapping(mapping: dict[str, Any], where: str = "dataset") -> DatasetConfig:
@@ -117,7 +123,9 @@ def dataset_config_from_mapping(mapping: dict[str, Any], where: str = "dataset")
             setattr(config.scenes, key, tuple(names))
     apply_mapping(config, mapping, where)
     apply_mapping(config.scenes, scenes, f"{where}.scenes")
-    if config.images < 0 or config.unseen_images < 0 or config.images_per_world < 1:
+    if min(config.images, config.unseen_images, config.hard_images) < 0 or (
+        config.images_per_world < 1
+    ):
         raise ConfigError(f"{where}: image counts must be >= 0 and images_per_world >= 1")
     if any(f < 0.0 for f in config.split_fractions) or sum(config.split_fractions) <= 0.0:
         raise ConfigError(f"{where}.split_fractions: expected three fractions >= 0")

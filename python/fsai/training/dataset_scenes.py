@@ -31,8 +31,9 @@ def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
 
 
 def choose_track(split: str, world_index: int, cfg: SceneConfig, rng: np.random.Generator) -> Track:
-    """The track of one world: the unseen tracks in turn for ``unseen``, else a random draw."""
-    if split == "unseen":
+    """The track of one world: the unseen tracks in turn for ``unseen`` and ``hard``, else a
+    random draw."""
+    if split in ("unseen", "hard"):
         return _builtin(cfg.unseen_tracks[world_index % len(cfg.unseen_tracks)])
     u = rng.random()
     seed = int(rng.integers(2**31))
