@@ -44,6 +44,31 @@ def test_intrinsics_follow_the_field_of_view(world: World) -> None:
     assert default.baseline_m == 0.12
 
 
+@pytest.mark.parametrize(("mode", "size"), [("VGA", (672, 376)), ("HD", (1280, 720))])
+def test_a_zed_mode_renders_its_size_with_its_intrinsics(world: World, mode, size) -> None:
+    config = CameraConfig(mode=mode, parallel_right_eye=False)
+    assert (config.width_px, config.height_px) == size
+    cam = StereoCamera(world, config=config)
+    model = cam.camera_model()
+    fx = (size[0] / 2.0) / np.tan(np.radians(55.0))  # the same 110 deg across any width
+    assert (model.width_px, model.height_px) == size and model.baseline_m == 0.12
+    assert model.K[0, 0] == pytest.approx(fx) and model.K[1, 1] == pytest.approx(fx)
+    cap = cam.capture(POSE, "noon")
+    assert cap.images.left.shape == (size[1], size[0], 3) == cap.images.right.shape
+    cols = np.nonzero(cap.labels == 0)[1]  # the large cone, where K puts it
+    axis_uv = cam.project(POSE, np.array([[CONE_X, 0.0, 0.0], [CONE_X, 0.0, LARGE_CONE.height_m]]))
+    assert cols.mean() == pytest.approx(axis_uv[:, 0].mean(), abs=0.5)
+    cam.close()
+
+
+def test_a_zed_mode_takes_only_its_frame_rates() -> None:
+    assert CameraConfig(mode="VGA", rate_hz=100.0).rate_hz == 100.0
+    with pytest.raises(ValueError, match=r"rate_hz: mode HD offers \(15, 30, 60\) fps"):
+        CameraConfig(mode="HD", rate_hz=100.0)
+    with pytest.raises(ValueError, match="mode: one of 2K, FHD, HD, VGA"):
+        CameraConfig(mode="QVGA")
+
+
 def test_a_cone_appears_where_k_projects_it(world: World) -> None:
     cam = StereoCamera(world, config=SMALL)
     cap = cam.capture(POSE, "noon")

@@ -82,7 +82,7 @@ def test_packaged_yaml_states_every_default():
     assert set(data) == {f.name for f in dataclasses.fields(ConeDepthConfig)}
     for key, value in data.items():
         got = getattr(defaults, key)
-        assert np.allclose(got, value), key
+        assert got == value if isinstance(value, str) else np.allclose(got, value), key
 
 
 @pytest.mark.parametrize("distance", [3.0, 7.5, 14.0])
@@ -131,6 +131,7 @@ def test_box_size_is_the_fallback_without_a_ground_point(config: ConeDepthConfig
 
 
 def test_stereo_sample_moves_to_the_axis_and_final_weighs_half_half(config: ConeDepthConfig):
+    config = dataclasses.replace(config, combine="paper")
     cam = camera()
     distance, bias = 6.0, 0.4
     box = box_of_cone(cam, distance, config)
@@ -142,6 +143,35 @@ def test_stereo_sample_moves_to_the_axis_and_final_weighs_half_half(config: Cone
     assert cone.estimates["smoothed"] == pytest.approx(distance + bias, abs=1e-4)
     assert cone.estimates["position"] == pytest.approx(distance, abs=1e-4)
     assert cone.depth_m == pytest.approx(distance + 0.5 * bias, abs=1e-4)  # 0.5 s + 0.5 p
+
+
+@pytest.mark.parametrize("distance", [4.0, 9.0, 14.0])
+def test_final_weighs_each_estimate_by_its_error_model(config: ConeDepthConfig, distance: float):
+    """Stereo 0.4 m long, the bottom edge exact, the box size exact: the final depth is the
+    inverse-variance mean, each variance floor^2 + (z^2 * sigma_px / (f * lever))^2 with the
+    baseline, the camera's height and the cone's height as levers."""
+    cam = camera()
+    bias = 0.4
+    box = box_of_cone(cam, distance, config)
+    depth = np.full((360, 640), np.nan, np.float32)
+    surface = distance - config.small_cone_surface_to_axis_m + bias
+    depth[int(box["y1"][0]) : int(box["y2"][0]), int(box["x1"][0]) : int(box["x2"][0])] = surface
+    (cone,) = ConeDepthEstimator(cam, config).update(box, depth, stamp=0.0)
+    z_s = distance + bias
+    var_s = config.stereo_sigma_floor_m**2 + (z_s**2 * config.stereo_sigma_px / (FX * 0.12)) ** 2
+    var_p = (
+        config.position_sigma_floor_m**2
+        + (distance**2 * config.position_sigma_px / (FX * CAM_H)) ** 2
+    )
+    var_b = (
+        config.box_size_sigma_floor_m**2
+        + (distance**2 * config.box_size_sigma_px / (FX * SMALL_CONE.height_m)) ** 2
+    )
+    assert cone.estimates["position_smoothed"] == pytest.approx(distance, abs=1e-4)
+    assert cone.estimates["box_size"] == pytest.approx(distance, abs=1e-3)
+    want = (z_s / var_s + distance / var_p + distance / var_b) / (1 / var_s + 1 / var_p + 1 / var_b)
+    assert cone.depth_m == pytest.approx(want, abs=2e-4)
+    assert distance < cone.depth_m < distance + bias
 
 
 def test_too_few_valid_pixels_give_no_stereo(config: ConeDepthConfig):
@@ -173,8 +203,12 @@ def _drive(config: ConeDepthConfig, with_pose: bool) -> list[float]:
 
 def test_smoothing_follows_the_cars_motion(config: ConeDepthConfig):
     np.testing.assert_allclose(_drive(config, with_pose=True), 0.0, atol=1e-5)
-    lagging = _drive(config, with_pose=False)  # without the pose the window lags behind
+    paper = dataclasses.replace(config, combine="paper")  # the window's plain mean
+    lagging = _drive(paper, with_pose=False)  # without the pose the window lags behind
     assert lagging[-1] == pytest.approx(np.mean([0.5 * j for j in range(5)]), abs=1e-4)
+    # by inverse variance the nearer (later) observations weigh more: it lags less
+    weighted = _drive(config, with_pose=False)
+    assert 0.0 < weighted[-1] < lagging[-1]
 
 
 def test_track_ids_and_association(config: ConeDepthConfig):

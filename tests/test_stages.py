@@ -237,6 +237,29 @@ def test_the_raceline_s_bends_tighter_than_the_car_are_left_to_the_local_planner
     assert p.active(local) is p._ref and not p.drives_locally
 
 
+def test_the_local_planner_drives_where_a_cone_seen_is_on_the_raceline_ahead():
+    """The raceline in odom passes a cone now seen (the map's correction off, a knocked cone):
+    nearer than the body's half width, a cone's base radius and the clearance, within the
+    checked length ahead, the local plan drives; clear again, the raceline."""
+    line = _stadium(radius_m=10.0)
+    p = LapPlanner(LapPlannerConfig())
+    p._raceline = (line, np.full(len(line.s), 8.0))
+    local = Trajectory(0.0, "odom", _straight_path(0.0, 10.0), np.full(21, 4.0))
+    limit = BodyOutline().half_width_m + 0.114 + p.config.clearance_m  # 0.929 m
+
+    def cycle(t: float, cone_xy: tuple[float, float]) -> Trajectory | None:
+        tracks = np.zeros(1, TRACK_DTYPE)
+        tracks["x_odom"], tracks["y_odom"] = cone_xy
+        p.update(t, None, False, POSE0, np.zeros(3), TrackedConeArray(t, "odom", tracks))
+        return p.active(local)
+
+    assert cycle(0.0, (8.0, limit + 0.02)) is p._ref and not p.blocked  # beside the line
+    assert cycle(0.1, (8.0, limit - 0.02)) is local and p.blocked and p.drives_locally
+    assert cycle(0.2, (14.0, 0.3)) is local  # still on it, further on: within the 15 m ahead
+    assert cycle(0.3, (16.0, 0.3)) is p._ref and not p.blocked  # beyond the checked length
+    assert cycle(0.4, (-3.0, 0.0)) is p._ref  # behind the car: not ahead of it
+
+
 def test_a_mission_path_is_followed_at_its_own_profile():
     p = LapPlanner(LapPlannerConfig())
     xs = np.arange(0.0, 30.0, 0.5)

@@ -124,7 +124,27 @@ def test_horizon_row_follows_the_pitch():
     assert config.row_begin_px == math.floor(179.0 - 224.0 * math.tan(math.radians(8.0)))
 
 
-def test_rendered_pair_depth_matches_the_renderer_near_the_car():
+def test_the_matcher_scales_with_the_focal_length():
+    settings = load_stereo_settings()
+    base = StereoDepth(camera_model()).config
+    hd = np.array([[448.13, 0.0, 640.0], [0.0, 448.13, 359.0], [0.0, 0.0, 1.0]])
+    mount = Mount("base_link", (0.7, 0.06, 1.2), (0.0, 0.0, 0.0))
+    config = StereoDepth(CameraModel(hd, 0.12, mount.matrix() @ BODY_T_OPTICAL, 1280, 720)).config
+    assert (base.num_disparities_px, base.block_size_px) == (32, 9)  # the reference camera
+    assert base.speckle_window_size_px == settings.matcher.speckle_window_size_px
+    assert (config.num_disparities_px, config.block_size_px) == (64, 17)  # twice the focal
+    assert config.speckle_window_size_px == 400 and config.speckle_range_px == 4
+    # the nearest depth stays: fx * baseline / disparities
+    nearest = 448.13 * 0.12 / config.num_disparities_px
+    assert nearest == pytest.approx(224.0 * 0.12 / base.num_disparities_px, rel=1e-3)
+    off = dataclasses.replace(settings, focal_scaling=dataclasses.replace(
+        settings.focal_scaling, reference_focal_px=0.0))  # fmt: skip
+    unscaled = StereoDepth(CameraModel(hd, 0.12, mount.matrix() @ BODY_T_OPTICAL, 1280, 720), off)
+    assert unscaled.config.num_disparities_px == 32
+
+
+@pytest.mark.parametrize("mode", ["", "HD"])
+def test_rendered_pair_depth_matches_the_renderer_near_the_car(mode: str):
     cones = [
         TrackCone(5.0, 1.2, "blue"),
         TrackCone(5.0, -1.2, "yellow"),
@@ -133,7 +153,7 @@ def test_rendered_pair_depth_matches_the_renderer_near_the_car():
     ]
     world = World(Track("stereo", cones))
     world.step_physics(0.3)
-    config = dataclasses.replace(CameraConfig(), parallel_right_eye=False)
+    config = CameraConfig(mode=mode, parallel_right_eye=False)
     cam = StereoCamera(world, config, seed=1)
     try:
         cap = cam.capture(Pose(0.0, 0.0, 0.0), "noon")
@@ -142,7 +162,7 @@ def test_rendered_pair_depth_matches_the_renderer_near_the_car():
     finally:
         cam.close()
         world.close()
-    assert depth.shape == (360, 640) and depth.dtype == np.float32
+    assert depth.shape == (config.height_px, config.width_px) and depth.dtype == np.float32
     fb = cam.fx * cam.baseline_m
     ok = np.isfinite(depth)
     np.testing.assert_allclose(depth[ok], fb / disparity[ok], rtol=1e-5)
@@ -172,3 +192,19 @@ def test_bench_stage_runs_small():
     assert result["max_rel_diff_to_opencv_python"] < 1e-4  # the same matcher
     assert result["cone_boxes"] > 0
     assert "cone_box_size_err_median_m_5_10m" in result
+
+
+def test_camera_modes_bench_runs_small():
+    from fsai.benchmarks import camera as bench
+
+    args = argparse.Namespace(
+        track="fssim_fsg", frames=2, lighting="noon", min_pixels=20, match_m=0.5, modes="sim,VGA"
+    )
+    result = bench.run_from_args(args)
+    for mode in ("sim_640x360", "VGA_672x376"):
+        for key in ("render_ms", "detect_ms", "stereo_ms", "cone_depth_ms", "stage_ms"):
+            assert result[f"{mode}_{key}"] > 0.0, key  # timings are reported, never asserted
+        assert 0.5 <= result[f"{mode}_recall_20m"] <= 1.0  # the near cones are seen
+        assert 0.5 <= result[f"{mode}_precision_20m"] <= 1.0
+        assert 0.0 < result[f"{mode}_position_err_median_m"] < 0.3
+    assert result["VGA_672x376_stage_ratio"] > 0.0

@@ -3,7 +3,7 @@
     python -m fsai.bench [--json-dir DIR]          every stage, one STAGE.json each
     python -m fsai.bench lidar [--json FILE] [--scans N] [--repeat R] [--seed S]
     python -m fsai.bench lidar --dump-scans FILE   (scans for the C++ replay tool)
-    python -m fsai.bench ekf | sim | can | stereo | detector | fusion | slam | drivers
+    python -m fsai.bench ekf | sim | can | stereo | camera | detector | fusion | slam | drivers
         [--json FILE] (see --help; slam [--laps N] [--tracks A,B]; drivers [--no-wire])
     python -m fsai.bench --config FILE --set section.key=value STAGE ...
         (the stack's configuration for every stage: files and settings over the packaged one)
@@ -31,6 +31,7 @@ STAGES = {
     "sim": "Simulator: real-time factor with and without stereo, fast LiDAR against ray tests",
     "can": "ADS-DV CAN loop: AI2VCU rate, jitter, CPU and round trip on the virtual bus",
     "stereo": "Stereo depth: C++ against opencv-python; depth of each detected cone",
+    "camera": "The camera's modes (640 x 360, ZED VGA, HD): cost per frame and cones seen",
     "detector": "Camera cone detector (YOLOv8, ONNX Runtime): mAP, class accuracy, latency",
     "fusion": "LiDAR-camera fusion: F1 and position error by range, colour accuracy, speed",
     "slam": "Cone SLAM: map and localisation error over ten laps, update time",

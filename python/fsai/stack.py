@@ -113,7 +113,7 @@ class Stack:
         self.camera_alone, self._base_T_lidar = stages.camera_alone, stages.base_T_lidar
         self.mapping = MappingStage(config.slam, executor)
         self.local = LocalPlanner(config.planning.local, camera is not None, config.frames.body)
-        self.lap = LapPlanner(config.planning.lap, executor)
+        self.lap = LapPlanner(config.planning.lap, executor, config.frames.body)
         control = config.control
         self.controller = control.controller_class()(control.settings, control.brakes)
         self.watchdog = Watchdog(config.watchdog, stages.sensors)
@@ -293,7 +293,7 @@ class Stack:
 
     def _choose_reference(self, d: MissionDecision) -> None:
         update = self.lap.update(self._t, d.path_odom, d.path_closed, self._pose,
-                                 self.mapping.map_T_odom)  # fmt: skip
+                                 self.mapping.map_T_odom, self._tracks)  # fmt: skip
         if update.restart_local:
             self.local.reset_hairpin()
         if update.refreshed:

@@ -21,7 +21,7 @@ from fsai.benchmarks.fusion_scoring import (
     in_scope,
     score_frame,
 )
-from fsai.benchmarks.stereo import FRAME_RATE_HZ, drive_poses
+from fsai.benchmarks.stereo_frames import FRAME_RATE_HZ, drive_poses
 from fsai.cones import CLASS_OF_COLOUR, UNKNOWN
 from fsai.frames import planar_transform
 from fsai.msgs import CameraModel, PointCloud

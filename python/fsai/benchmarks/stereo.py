@@ -8,7 +8,8 @@ one core with one OpenCV thread. Quality: depth abs-rel error against the render
 pixels within 10 and 20 m, and for each matcher mode (the sweep behind stereo.yaml's choice).
 Cone depth: boxes from the ground-truth segmentation (each visible cone's pixels, not cut by the
 image border), run through fsai.perception.cone_depth frame by frame; the error of each
-estimate (stereo, smoothed, position, box size, final) against the true depth by range band.
+estimate (stereo, smoothed, position, box size, final) against the true depth by range band
+(fsai.benchmarks.stereo_cones; the drives: fsai.benchmarks.stereo_frames).
 """
 
 from __future__ import annotations
@@ -16,145 +17,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from fsai._core import perception as _core
 from fsai.benchmarks.lidar import pin_to_one_core
-from fsai.cones import CLASS_OF_COLOUR
+from fsai.benchmarks.stereo_cones import cone_depth_errors, with_detector_boxes
+from fsai.benchmarks.stereo_frames import BANDS, Frame, render_frames
 from fsai.msgs import CameraModel
-from fsai.perception.cone_depth import ESTIMATES, ConeDepthEstimator, load_cone_depth_config
+from fsai.perception.cone_depth import load_cone_depth_config
 from fsai.perception.stereo import StereoDepth, load_stereo_settings
-from fsai.sim.camera_sensor import StereoCamera
-from fsai.sim.sensor_config import CameraConfig
-from fsai.sim.world import World
-from fsai.track.layout import Pose, centreline
-from fsai.track.track_io import load_track
 
-BANDS = ((0.0, 5.0), (5.0, 10.0), (10.0, 15.0), (15.0, 20.0))
-LIGHTINGS = ("noon", "low_sun", "dusk")
-FRAME_RATE_HZ = 15.0
-SPEED_MPS = 6.0
 MODES = ("sgbm", "hh", "sgbm_3way", "hh4", "bm")
-
-
-@dataclass
-class Frame:
-    """One rendered pair with what the evaluation needs of its truth."""
-
-    stamp: float
-    pose: Pose
-    lighting: str
-    left: np.ndarray
-    right: np.ndarray
-    depth_true: np.ndarray  # (H, W) float32, inf for sky
-    labels: np.ndarray  # (H, W) int32 cone index or < 0
-    boxes: np.ndarray  # detection boxes from the segmentation
-    cone_index: np.ndarray  # (N,) the cone of each box
-    true_depth: np.ndarray  # (N,) optical z of each box's cone's base centre
-    true_xy: np.ndarray  # (N, 2) base_link
-
-
-def drive_poses(track_xy: np.ndarray, start_m: float, frames: int) -> list[Pose]:
-    """Poses every SPEED_MPS / FRAME_RATE_HZ m along the closed polyline from `start_m`."""
-    closed = np.vstack([track_xy, track_xy[:1]])
-    seg = np.linalg.norm(np.diff(closed, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    step = SPEED_MPS / FRAME_RATE_HZ
-    poses = []
-    for k in range(frames):
-        d = (start_m + k * step) % s[-1]
-        d_ahead = (d + 2.0) % s[-1]  # heading: towards the centreline 2 m on
-        x, y = np.interp(d, s, closed[:, 0]), np.interp(d, s, closed[:, 1])
-        xa, ya = np.interp(d_ahead, s, closed[:, 0]), np.interp(d_ahead, s, closed[:, 1])
-        poses.append(Pose(float(x), float(y), float(np.arctan2(ya - y, xa - x))))
-    return poses
-
-
-def boxes_from_labels(
-    labels: np.ndarray, n_cones: int, min_height_px: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """A box (pixel edges, x2 and y2 exclusive) per cone whose visible pixels span at least
-    `min_height_px` rows and do not touch the image border."""
-    h, w = labels.shape
-    rows, cols = np.nonzero((labels >= 0) & (labels < n_cones))
-    k = labels[rows, cols]
-    out = []
-    for cone in np.unique(k):
-        r, c = rows[k == cone], cols[k == cone]
-        r0, r1, c0, c1 = r.min(), r.max() + 1, c.min(), c.max() + 1
-        if r1 - r0 < min_height_px or r0 == 0 or c0 == 0 or r1 == h or c1 == w:
-            continue
-        out.append((cone, c0, r0, c1, r1))
-    return np.array([o[0] for o in out], int), np.array([o[1:] for o in out], float).reshape(-1, 4)
-
-
-def render_frames(
-    track_name: str, sequences: int, frames: int, seed: int, min_box_px: int
-) -> tuple[list[list[Frame]], CameraModel]:
-    """`sequences` drives of `frames` pairs each, spread along the track, lightings in turn."""
-    track = load_track(track_name)
-    world = World(track)
-    world.step_physics(0.5)  # the cones settle on the ground
-    config = dataclasses.replace(CameraConfig(), parallel_right_eye=False)
-    cam = StereoCamera(world, config, seed=seed)
-    camera = cam.camera_model()
-    estimator = ConeDepthEstimator(camera, load_cone_depth_config())  # its geometry only
-    geometry = estimator.geometry
-    path = centreline(track)
-    length = float(np.sum(np.linalg.norm(np.diff(np.vstack([path, path[:1]]), axis=0), axis=1)))
-    cones = world.cone_states()[:, :3]
-    classes = np.array([CLASS_OF_COLOUR.get(c.colour, 4) for c in track.cones])
-    out = []
-    for q in range(sequences):
-        lighting = LIGHTINGS[q % len(LIGHTINGS)]
-        seq = []
-        for k, pose in enumerate(drive_poses(path, length * q / max(sequences, 1), frames)):
-            cap = cam.capture(pose, lighting, stamp=k / FRAME_RATE_HZ)
-            index, xyxy = boxes_from_labels(cap.labels, len(track.cones), min_box_px)
-            c, s = np.cos(pose.yaw), np.sin(pose.yaw)
-            rel = cones[index] - np.array([pose.x, pose.y, 0.0])
-            base = np.column_stack(
-                [c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1], rel[:, 2]]
-            )
-            boxes = np.zeros(len(index), dtype=_BOX_DTYPE)
-            for j, name in enumerate(("x1", "y1", "x2", "y2")):
-                boxes[name] = xyxy[:, j]
-            boxes["confidence"] = 1.0
-            boxes["class_id"] = classes[index]
-            seq.append(
-                Frame(
-                    stamp=k / FRAME_RATE_HZ,
-                    pose=pose,
-                    lighting=lighting,
-                    left=cap.images.left,
-                    right=cap.images.right,
-                    depth_true=cap.depth_m,
-                    labels=cap.labels,
-                    boxes=boxes,
-                    cone_index=index,
-                    true_depth=geometry.depth_of(base),
-                    true_xy=base[:, :2],
-                )
-            )
-        out.append(seq)
-    cam.close()
-    world.close()
-    return out, camera
-
-
-_BOX_DTYPE = np.dtype(
-    [
-        ("x1", "f4"),
-        ("y1", "f4"),
-        ("x2", "f4"),
-        ("y2", "f4"),
-        ("confidence", "f4"),
-        ("class_id", "i4"),
-    ]
-)  # fmt: skip  (the detector's DETECTION_DTYPE)
 
 
 # ------------------------------------------------------------------------------------------
@@ -321,73 +196,6 @@ def mode_sweep(
     return out
 
 
-# ------------------------------------------------------------------------------------------
-# cone depth
-# ------------------------------------------------------------------------------------------
-
-
-def cone_depth_errors(
-    sequences: list[list[Frame]],
-    stereo: StereoDepth,
-    camera: CameraModel,
-    box_noise_px: float = 0.0,
-    seed: int = 0,
-) -> dict[str, float]:
-    """Each estimate's median error by band, over the drives (smoothing across frames).
-    `box_noise_px`: Gaussian noise (px) on each box edge, as a detector's boxes would have."""
-    rng = np.random.default_rng(seed)
-    errors: dict[str, list[tuple[float, float]]] = {e: [] for e in ESTIMATES}
-    xy_err: list[tuple[float, float]] = []
-    n_boxes = 0
-    times = []
-    for seq in sequences:
-        estimator = ConeDepthEstimator(camera, load_cone_depth_config())
-        for f in seq:
-            depth = stereo.depth(f.left, f.right)
-            c, s = np.cos(f.pose.yaw), np.sin(f.pose.yaw)
-            odom = np.array([[c, -s, 0, f.pose.x], [s, c, 0, f.pose.y], [0, 0, 1, 0], [0, 0, 0, 1]])
-            boxes = f.boxes.copy()
-            if box_noise_px > 0.0:
-                for name in ("x1", "y1", "x2", "y2"):
-                    boxes[name] += rng.normal(0.0, box_noise_px, len(boxes)).astype(np.float32)
-            t0 = time.perf_counter()
-            cones = estimator.update(boxes, depth, f.stamp, odom_T_base=odom)
-            times.append(1e3 * (time.perf_counter() - t0))
-            n_boxes += len(boxes)
-            by_box = {cone.box: cone for cone in cones}
-            for i, b in enumerate(boxes):
-                cone = by_box.get((float(b["x1"]), float(b["y1"]), float(b["x2"]), float(b["y2"])))
-                true = float(f.true_depth[i])
-                if cone is None:
-                    continue
-                for e in ESTIMATES:
-                    errors[e].append((true, abs(cone.estimates[e] - true)))
-                xy_err.append((true, float(np.hypot(*(np.array([cone.x, cone.y]) - f.true_xy[i])))))
-    out: dict[str, float] = {
-        "cone_boxes": float(n_boxes),
-        "cone_depth_update_ms": float(np.median(times)),
-    }
-    for e in ESTIMATES:
-        arr = np.array(errors[e]).reshape(-1, 2)
-        for lo, hi in BANDS:
-            band = arr[(arr[:, 0] >= lo) & (arr[:, 0] < hi), 1]
-            have = band[np.isfinite(band)]
-            key = f"cone_{e}_err_median_m_{lo:.0f}_{hi:.0f}m"
-            out[key] = float(np.median(have)) if len(have) else float("nan")
-            out[f"cone_{e}_coverage_{lo:.0f}_{hi:.0f}m"] = (
-                len(have) / len(band) if len(band) else float("nan")
-            )
-    final = np.array(errors["final"]).reshape(-1, 2)
-    within = final[(final[:, 0] < 15.0) & np.isfinite(final[:, 1]), 1]
-    out["cone_depth_err_median_m"] = float(np.median(within)) if len(within) else float("nan")
-    out["cone_depth_err_p90_m"] = float(np.percentile(within, 90)) if len(within) else float("nan")
-    out["cones_within_15m"] = float(len(within))
-    xy = np.array(xy_err).reshape(-1, 2)
-    near = xy[xy[:, 0] < 15.0, 1]
-    out["cone_position_err_median_m"] = float(np.median(near)) if len(near) else float("nan")
-    return out
-
-
 def run(
     track: str = "fssim_fsg",
     sequences: int = 3,
@@ -422,6 +230,20 @@ def run(
     result.update(timing)
     result.update(depth_errors(timed, depths))
     result.update(cone_depth_errors(seqs, stereo, camera))
+    paper = dataclasses.replace(load_cone_depth_config(), combine="paper")  # the baseline
+    seed_paper = cone_depth_errors(seqs, stereo, camera, config=paper)
+    detected = with_detector_boxes(seqs)  # the shipped detector's boxes: what driving sees
+    on_boxes = cone_depth_errors(detected, stereo, camera)
+    on_boxes_paper = cone_depth_errors(detected, stereo, camera, config=paper)
+    for lo, hi in BANDS:
+        key = f"cone_final_err_median_m_{lo:.0f}_{hi:.0f}m"
+        result[f"{key}_paper"] = seed_paper[key]
+        result[f"{key}_detector"] = on_boxes[key]
+        result[f"{key}_detector_paper"] = on_boxes_paper[key]
+    result["cone_boxes_detector"] = on_boxes["cone_boxes"]
+    for e in ("stereo", "position", "box_size"):
+        for k in ("sigma_px", "sigma_floor_m"):
+            result[f"cone_{e}_{k}_detector"] = on_boxes[f"cone_{e}_{k}"]
     noisy = cone_depth_errors(seqs, stereo, camera, box_noise_px=box_noise_px, seed=seed)
     result[f"cone_depth_err_median_m_box_noise_{box_noise_px:g}px"] = noisy[
         "cone_depth_err_median_m"

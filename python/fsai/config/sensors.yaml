@@ -55,6 +55,11 @@ lidar:  # Robosense Helios 16P; its mount is in frames.yaml
 camera:  # Stereolabs ZED2i; camera_left's mount is in frames.yaml
   rate_hz: 15.0
   baseline_m: 0.12
+  # a ZED video mode sets each eye's size (VGA 672 x 376 at 15, 30, 60 or 100 fps; HD 1280 x 720
+  # at 15, 30 or 60; FHD; 2K), rate_hz one of its rates; '': width_px x height_px (640 x 360: the
+  # detector's training renders). The stereo matcher's pixel sizes follow the focal length
+  # (stereo.yaml, focal_scaling).
+  mode: ""
   width_px: 640
   height_px: 360
   hfov_deg: 110.0  # ZED2i: 110 deg (H) x 70 deg (V) at 16:9; square pixels give 77 deg (V)

@@ -45,7 +45,7 @@ from fsai.frames import FramesConfig
 from fsai.mission.base import MissionConfig
 from fsai.mission.watchdog import WatchdogConfig
 from fsai.perception.camera import CameraStageConfig
-from fsai.perception.cone_depth import check_cone_depth_config
+from fsai.perception.cone_depth_config import check_cone_depth_config
 from fsai.perception.detector import DetectorSettings, check_detector_settings
 from fsai.perception.lidar import LidarSettings
 from fsai.perception.stereo import StereoSettings

@@ -46,6 +46,13 @@ horizon_crop:
   enabled: true
   margin_deg: 8.0  # the car's pitch under braking is a few degrees
 
+# The matcher's pixel sizes above are for a camera of this focal length (640 x 360 at 110 deg);
+# another (the ZED's VGA or HD mode) scales them by its focal length over this one, so the
+# nearest depth (fx * baseline / num_disparities), the block's size on a cone and the speckle
+# filter's area stay. 0: the sizes as they are.
+focal_scaling:
+  reference_focal_px: 224.07
+
 cone_depth:
   box_pixel_offset_px: 0.5  # boxes have pixel i on [i, i + 1); the intrinsics put it at i
   # the stereo sample: this part of the box (fractions of width and height from the top left)
@@ -58,7 +65,22 @@ cone_depth:
   association_gate_m: 0.6  # boxes to cones without track ids, in odom
   association_gate_per_m: 0.08
   track_max_age_s: 1.0
-  # final = weighted mean of the estimates there are: the paper's 0.5 smoothed + 0.5 position
+  # final: inverse_variance (each estimate by its error model below, the position estimate
+  # smoothed over the window too) or paper (the weights below)
+  combine: inverse_variance
+  smooth_position: true  # inverse_variance: the position estimate over the window too
+  # error models, sigma(z) = hypot(floor, z^2 * sigma_px / (f * lever)), the lever the baseline
+  # (stereo), the camera's height (position) or the cone's (box size); sigma_px and the floor as
+  # python -m fsai.bench stereo measures them on the shipped detector's boxes (its
+  # cone_*_sigma_px_detector and _sigma_floor_m_detector keys; the segmentation's exact boxes
+  # give the position 0.35 px and 0.024 m)
+  stereo_sigma_px: 0.14
+  stereo_sigma_floor_m: 0.04
+  position_sigma_px: 0.40
+  position_sigma_floor_m: 0.037
+  box_size_sigma_px: 0.29
+  box_size_sigma_floor_m: 0.15
+  # combine: paper: final = weighted mean of the estimates there are (0.5 smoothed + 0.5 position)
   weight_smoothed: 0.5
   weight_position: 0.5
   weight_box_size: 0.0

@@ -42,24 +42,11 @@ import numpy as np
 from fsai.config.checks import positive, within
 from fsai.drivers.camera_stream import StreamReceiver
 from fsai.msgs import CameraModel, StereoImages
+from fsai.zed_modes import ZED_MODES
 
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class ZedMode:
-    """One of the ZED's video modes: each eye's size and the frame rates it offers."""
-
-    name: str
-    width_px: int
-    height_px: int
-    fps: tuple[int, ...]
-
-
-ZED_MODES = {m.name: m for m in (
-    ZedMode("2K", 2208, 1242, (15,)), ZedMode("FHD", 1920, 1080, (15, 30)),
-    ZedMode("HD", 1280, 720, (15, 30, 60)), ZedMode("VGA", 672, 376, (15, 30, 60, 100)),
-)}  # fmt: skip
 SOURCE_KINDS = ("v4l2", "gst", "file", "stream")
 
 

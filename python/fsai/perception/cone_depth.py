@@ -13,9 +13,16 @@ of the cone's base centre in camera_left:
 - box size: the depth at which a cone of the class's known height spans the box's height (the
   camera's pose taken into account: the box runs from the tip to the plate's near edge).
 
-final = (w_s * smoothed + w_p * position + w_b * box_size) / (w_s + w_p + w_b) over the
-estimates there are (the paper: w_s = w_p = 0.5, w_b = 0); with no smoothed stereo the fallback
-weights apply. The cone comes out in base_link with its class, confidence, position and a 2 x 2
+With `combine: inverse_variance` (the default) each estimate carries a variance from its error
+model: a pixel's error moves a depth z by z^2 / (f * lever), the lever being the stereo baseline,
+the camera's height above the ground (the bottom edge) or the cone's height (the box size), so
+sigma(z) = hypot(floor, z^2 * sigma_px / (f * lever)), sigma_px and the floor measured by
+`python -m fsai.bench stereo`. The position estimate is smoothed over the window in odom like the
+stereo one (position_smoothed), each observation weighed by its own variance, and final is the
+inverse-variance mean of smoothed, position_smoothed and box_size. With `combine: paper`, final =
+(w_s * smoothed + w_p * position + w_b * box_size) / (w_s + w_p + w_b) over the estimates there
+are (the seed paper: w_s = w_p = 0.5, w_b = 0); with no smoothed stereo the fallback weights
+apply. The cone comes out in base_link with its class, confidence, position and a 2 x 2
 covariance that grows with range. Cones are followed from frame to frame by their own track ids
 when given, or else by nearest-neighbour association in odom.
 """
@@ -25,82 +32,20 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from fsai.cones import LARGE_CONE, LARGE_ORANGE, SMALL_CONE
-from fsai.config import ConfigError
 from fsai.msgs import CameraModel
+from fsai.perception.camera_geometry import CameraGeometry
+from fsai.perception.cone_depth_config import (
+    ConeDepthConfig,
+    check_cone_depth_config,
+    load_cone_depth_config,
+)
 
 BOX_FIELDS = ("x1", "y1", "x2", "y2", "confidence", "class_id")
-ESTIMATES = ("stereo", "smoothed", "position", "box_size", "final")
-
-
-@dataclass
-class ConeDepthConfig:
-    """Settings of the per-cone depth (stereo.yaml, section cone_depth)."""
-
-    # the box's pixel coordinate minus this is the intrinsics' coordinate (centres at integers)
-    box_pixel_offset_px: float = 0.5
-    # stereo sample: a region of the box, as fractions of its width and height (top = 0)
-    sample_x_fraction: tuple[float, float] = (0.3, 0.7)
-    sample_y_fraction: tuple[float, float] = (0.35, 0.9)
-    sample_percentile: float = 50.0
-    min_valid_pixels: int = 3
-    # temporal smoothing: the last window_frames stereo points of a cone, none older than this
-    window_frames: int = 5
-    window_max_age_s: float = 1.0
-    # association of boxes to cones when no track ids are given (odom, m)
-    association_gate_m: float = 0.6
-    association_gate_per_m: float = 0.08
-    track_max_age_s: float = 1.0
-    # final = weighted mean of the estimates there are
-    weight_smoothed: float = 0.5
-    weight_position: float = 0.5
-    weight_box_size: float = 0.0
-    fallback_weight_position: float = 1.0  # when there is no smoothed stereo depth
-    fallback_weight_box_size: float = 0.0
-    min_depth_m: float = 0.5
-    max_depth_m: float = 20.0
-    ground_z_m: float = 0.0  # the flat ground's height in base_link
-    # the box's bottom edge is the base plate's nearest ground point: half the plate's width
-    # (0.114, 0.1425 m) to half its diagonal (0.161, 0.2015 m) before the axis, by the view
-    small_cone_ground_to_axis_m: float = 0.15
-    large_cone_ground_to_axis_m: float = 0.185
-    small_cone_surface_to_axis_m: float = 0.06  # mean body radius over the sampled band
-    large_cone_surface_to_axis_m: float = 0.075
-    # covariance: sigma_range = a + b * depth^2 (stereo and ground rows both go as depth^2),
-    # sigma_lateral = c + depth * sigma_px / fx
-    range_sigma_m: float = 0.05
-    range_sigma_per_m2: float = 0.004
-    lateral_sigma_m: float = 0.03
-    lateral_sigma_px: float = 1.0
-
-
-def check_cone_depth_config(c: ConeDepthConfig) -> None:
-    """Raises ConfigError naming the first inconsistent setting."""
-    for name in ("sample_x_fraction", "sample_y_fraction"):
-        lo, hi = getattr(c, name)
-        if not 0.0 <= lo < hi <= 1.0:
-            raise ConfigError(f"cone_depth.{name}: expected 0 <= low < high <= 1, got {lo, hi}")
-    if not 0.0 <= c.sample_percentile <= 100.0:
-        raise ConfigError("cone_depth.sample_percentile: expected 0..100")
-    if c.min_valid_pixels < 1 or c.window_frames < 1:
-        raise ConfigError("cone_depth: min_valid_pixels and window_frames must be >= 1")
-    weights = (c.weight_smoothed, c.weight_position, c.weight_box_size)
-    fallback = (c.fallback_weight_position, c.fallback_weight_box_size)
-    if min(*weights, *fallback) < 0.0 or sum(weights) <= 0.0 or sum(fallback) <= 0.0:
-        raise ConfigError("cone_depth: weights must be >= 0 with a positive sum (both sets)")
-    if not 0.0 < c.min_depth_m < c.max_depth_m:
-        raise ConfigError("cone_depth: expected 0 < min_depth_m < max_depth_m")
-
-
-def load_cone_depth_config(path: str | Path | None = None) -> ConeDepthConfig:
-    """The cone_depth part of a stereo configuration file (the packaged stereo.yaml when None)."""
-    from fsai.config.stack import load_section
-
-    return load_section("stereo", path).cone_depth
+ESTIMATES = ("stereo", "smoothed", "position", "position_smoothed", "box_size", "final")
 
 
 @dataclass(frozen=True)
@@ -122,54 +67,6 @@ class CameraCone:
         return math.hypot(self.x, self.y)
 
 
-class CameraGeometry:
-    """Rays of camera_left's pixels in base_link and depths of base_link points."""
-
-    def __init__(self, camera: CameraModel) -> None:
-        self.camera = camera
-        self.K_inv = np.linalg.inv(camera.K)
-        self.R = np.asarray(camera.base_T_optical, float)[:3, :3]
-        self.origin = np.asarray(camera.base_T_optical, float)[:3, 3]
-        self.fx = float(camera.K[0, 0])
-        self.fy = float(camera.K[1, 1])
-
-    def rays(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """(N, 3) base_link directions of pixels (u, v), scaled to optical z = 1."""
-        pix = np.stack([np.asarray(u, float), np.asarray(v, float), np.ones(np.shape(u))], -1)
-        return pix @ self.K_inv.T @ self.R.T
-
-    def depth_of(self, points: np.ndarray) -> np.ndarray:
-        """Optical z (m) of (N, 3) base_link points."""
-        return (np.asarray(points, float) - self.origin) @ self.R[:, 2]
-
-    def ground_points(self, u: np.ndarray, v: np.ndarray, ground_z: float) -> np.ndarray:
-        """(N, 3) where the rays of (u, v) meet the ground; NaN for rays that do not descend."""
-        d = self.rays(u, v)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (ground_z - self.origin[2]) / d[:, 2]
-        t = np.where(d[:, 2] < -1e-9, t, np.nan)
-        return self.origin + t[:, None] * d
-
-    def base_points_at_depth(
-        self, u: np.ndarray, v: np.ndarray, depth: np.ndarray, ground_z: float
-    ) -> np.ndarray:
-        """(N, 3) ground points under the rays of (u, v) (along their horizontal direction from
-        the camera) whose optical z is `depth`."""
-        d = self.rays(u, v)
-        h = d[:, :2] / np.linalg.norm(d[:, :2], axis=1, keepdims=True)
-        z0 = (np.array([*self.origin[:2], ground_z]) - self.origin) @ self.R[:, 2]
-        slope = h @ self.R[:2, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (np.asarray(depth, float) - z0) / slope
-        xy = self.origin[:2] + s[:, None] * h
-        return np.column_stack([xy, np.full(len(xy), ground_z)])
-
-    def horizontal(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """(N, 2) unit horizontal directions of the rays of (u, v)."""
-        d = self.rays(u, v)[:, :2]
-        return d / np.linalg.norm(d, axis=1, keepdims=True)
-
-
 def check_detections(boxes: object) -> np.ndarray:
     """A structured array with the detector's fields (fsai.perception.detector.DETECTION_DTYPE)."""
     if not isinstance(boxes, np.ndarray) or boxes.dtype.names is None:
@@ -182,15 +79,19 @@ def check_detections(boxes: object) -> np.ndarray:
     return boxes
 
 
+Observation = tuple[float, np.ndarray, float]  # stamp, odom xy, depth variance (m^2)
+
+
 @dataclass
 class _Track:
-    """One cone followed over frames: its stereo points (odom) and last position (odom)."""
+    """One cone followed over frames: its stereo and ground points (odom) and last position."""
 
     id: int
     class_id: int
     last_seen: float
     position: np.ndarray  # (2,) odom
-    stereo: deque[tuple[float, np.ndarray]] = field(default_factory=deque)  # stamp, odom xy
+    stereo: deque[Observation] = field(default_factory=deque)
+    ground: deque[Observation] = field(default_factory=deque)  # the position estimates
 
 
 class ConeDepthEstimator:
@@ -355,19 +256,17 @@ class ConeDepthEstimator:
         raw = self._combine(depths["stereo"], depths["position"], depths["box_size"])
         raw_points = g.base_points_at_depth(est["u"], est["v"], raw, c.ground_z_m)
         ids = self._assign(boxes, raw_points, raw, pose, stamp, track_ids)
-        smoothed = np.full(len(boxes), np.nan)
-        for i, tid in enumerate(ids):
-            track = self._tracks[tid]
-            if np.isfinite(depths["stereo"][i]):
-                track.stereo.append((stamp, _to_odom(pose, est["stereo"][i, :2])))
-                while len(track.stereo) > c.window_frames:
-                    track.stereo.popleft()
-            if track.stereo:
-                mean = np.mean([p for _, p in track.stereo], axis=0)
-                point = np.array([*_from_odom(pose, mean), c.ground_z_m])
-                smoothed[i] = g.depth_of(point[None])[0]
-        smoothed[(smoothed < c.min_depth_m) | (smoothed > c.max_depth_m)] = np.nan
-        final = self._combine(smoothed, depths["position"], depths["box_size"])
+        variances = {name: self.variance(name, depths[name]) for name in depths}
+        smoothed, var_s = self._smooth(ids, "stereo", est["stereo"], depths, variances, pose, stamp)
+        ground, var_g = self._smooth(ids, "ground", est["position"], depths, variances, pose, stamp)
+        if not c.smooth_position:
+            ground, var_g = depths["position"], variances["position"]
+        if c.combine == "paper":
+            final = self._combine(smoothed, depths["position"], depths["box_size"])
+        else:
+            final = inverse_variance_mean(
+                (smoothed, var_s), (ground, var_g), (depths["box_size"], variances["box_size"])
+            )
         points = g.base_points_at_depth(est["u"], est["v"], final, c.ground_z_m)
         cones = []
         for i, b in enumerate(boxes):
@@ -379,6 +278,7 @@ class ConeDepthEstimator:
                 "stereo": float(depths["stereo"][i]),
                 "smoothed": float(smoothed[i]),
                 "position": float(depths["position"][i]),
+                "position_smoothed": float(ground[i]),
                 "box_size": float(depths["box_size"][i]),
                 "final": float(final[i]),
             }
@@ -396,6 +296,59 @@ class ConeDepthEstimator:
                 )
             )
         return cones
+
+    def variance(self, estimate: str, depth: np.ndarray) -> np.ndarray:
+        """The error model's variance (m^2) of an estimate ("stereo", "position", "box_size")
+        at its depths: a pixel moves the depth by z^2 / (f * lever)."""
+        c = self.config
+        px = getattr(c, f"{estimate}_sigma_px")
+        floor = getattr(c, f"{estimate}_sigma_floor_m")
+        z = np.asarray(depth, float)
+        return floor**2 + (z**2 * px / self.lever_px_m(estimate)) ** 2
+
+    def lever_px_m(self, estimate: str) -> float:
+        """f * lever (px m) of an estimate: its depth moves by z^2 / (f * lever) a pixel."""
+        c, g = self.config, self.geometry
+        return {
+            "stereo": g.fx * self.camera.baseline_m,
+            "position": g.fy * (g.origin[2] - c.ground_z_m),
+            "box_size": g.fy * SMALL_CONE.height_m,
+        }[estimate]
+
+    def _smooth(
+        self,
+        ids: list[int],
+        window: str,
+        points: np.ndarray,
+        depths: dict[str, np.ndarray],
+        variances: dict[str, np.ndarray],
+        pose: np.ndarray,
+        stamp: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each box's cone over its window of `window` ("stereo" or "ground") observations in
+        odom, this frame's added: the depth of their inverse-variance mean seen from here, and
+        that mean's variance (NaN where the cone has none)."""
+        c, g = self.config, self.geometry
+        name = "stereo" if window == "stereo" else "position"
+        depth = np.full(len(ids), np.nan)
+        var = np.full(len(ids), np.nan)
+        for i, tid in enumerate(ids):
+            obs: deque[Observation] = getattr(self._tracks[tid], window)
+            if np.isfinite(depths[name][i]):
+                obs.append((stamp, _to_odom(pose, points[i, :2]), float(variances[name][i])))
+                while len(obs) > c.window_frames:
+                    obs.popleft()
+            if not obs:
+                continue
+            weights = np.array([1.0 / v for _, _, v in obs])
+            if c.combine == "paper":
+                weights = np.ones(len(obs))
+            mean = weights @ np.array([p for _, p, _ in obs]) / weights.sum()
+            point = np.array([*_from_odom(pose, mean), c.ground_z_m])
+            depth[i] = g.depth_of(point[None])[0]
+            var[i] = 1.0 / float(np.sum([1.0 / v for _, _, v in obs]))
+        depth[(depth < c.min_depth_m) | (depth > c.max_depth_m)] = np.nan
+        return depth, var
 
     def _combine(self, stereo: np.ndarray, position: np.ndarray, box: np.ndarray) -> np.ndarray:
         """The weighted mean of the estimates there are (the fallback weights without stereo)."""
@@ -437,8 +390,9 @@ class ConeDepthEstimator:
         ]:
             del self._tracks[tid]
         for track in self._tracks.values():
-            while track.stereo and stamp - track.stereo[0][0] > c.window_max_age_s:
-                track.stereo.popleft()
+            for obs in (track.stereo, track.ground):
+                while obs and stamp - obs[0][0] > c.window_max_age_s:
+                    obs.popleft()
 
     def _assign(
         self,
@@ -491,6 +445,20 @@ class ConeDepthEstimator:
             self._next_id += 1
         self._next_id += 1
         return self._next_id - 1
+
+
+def inverse_variance_mean(*estimates: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Per element, the inverse-variance mean of the (values, variances) pairs that are finite;
+    NaN where none is."""
+    num = np.zeros(len(estimates[0][0]))
+    den = np.zeros(len(estimates[0][0]))
+    for value, var in estimates:
+        ok = np.isfinite(value) & np.isfinite(var) & (var > 0.0)
+        w = np.where(ok, 1.0 / np.where(ok, var, 1.0), 0.0)
+        num += w * np.nan_to_num(value)
+        den += w
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0.0, num / den, np.nan)
 
 
 def _to_odom(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 
 from fsai._core import perception as _core
 from fsai.msgs import CameraModel, StereoImages
-from fsai.perception.cone_depth import ConeDepthConfig
+from fsai.perception.cone_depth_config import ConeDepthConfig
 
 
 @dataclass
@@ -28,12 +28,23 @@ class HorizonCrop:
 
 
 @dataclass
+class FocalScaling:
+    """The matcher's pixel sizes (disparity range, block, speckle window) are set for a camera of
+    `reference_focal_px`; a camera of another focal length (another ZED mode) scales them by
+    its focal length over this one, so the nearest depth, the block's size on a cone and the
+    speckle filter's area stay. 0: used as they are."""
+
+    reference_focal_px: float = 224.07  # 640 px wide at 110 deg: the simulator's default
+
+
+@dataclass
 class StereoSettings:
     """stereo.yaml: the matcher, its horizon crop and the per-cone depth
     (fsai.perception.cone_depth)."""
 
     matcher: _core.StereoConfig = field(default_factory=_core.StereoConfig)
     horizon_crop: HorizonCrop = field(default_factory=HorizonCrop)
+    focal_scaling: FocalScaling = field(default_factory=FocalScaling)
     cone_depth: ConeDepthConfig = field(default_factory=ConeDepthConfig)
 
 
@@ -78,6 +89,7 @@ def matcher_config(settings: StereoSettings, camera: CameraModel) -> _core.Stere
     for name in dir(settings.matcher):
         if not name.startswith("_") and not callable(getattr(settings.matcher, name)):
             setattr(config, name, getattr(settings.matcher, name))
+    scale_matcher(config, camera.focal_px, settings.focal_scaling.reference_focal_px)
     crop = settings.horizon_crop
     if crop.enabled:
         fy = float(camera.K[1, 1])
@@ -85,6 +97,20 @@ def matcher_config(settings: StereoSettings, camera: CameraModel) -> _core.Stere
         begin = int(min(max(math.floor(row), 0), camera.height_px - 1)) if math.isfinite(row) else 0
         config.row_begin_px = max(config.row_begin_px, begin)
     return config
+
+
+def scale_matcher(config: _core.StereoConfig, focal_px: float, reference_focal_px: float) -> None:
+    """The matcher's pixel sizes scaled from a camera of `reference_focal_px` to one of
+    `focal_px` (in place; nothing when the reference is 0): the disparity range to the nearest
+    multiple of 16 (at least 16), the block to the nearest odd size (at least 5), the speckle
+    window by the area."""
+    if reference_focal_px <= 0.0:
+        return
+    k = focal_px / reference_focal_px
+    config.num_disparities_px = 16 * max(1, round(config.num_disparities_px * k / 16.0))
+    config.block_size_px = max(5, 2 * round((config.block_size_px * k - 1.0) / 2.0) + 1)
+    config.speckle_window_size_px = round(config.speckle_window_size_px * k * k)
+    config.speckle_range_px = max(1, round(config.speckle_range_px * k))
 
 
 class StereoDepth:

@@ -23,9 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fsai.config.checks import non_negative, positive
-from fsai.frames import compose, to_matrix
-from fsai.msgs import CentrePath, Pose2D, Trajectory
+from fsai.frames import BodyOutline, compose, to_matrix
+from fsai.msgs import CentrePath, Pose2D, TrackedConeArray, Trajectory
 from fsai.planning.config import SpeedProfileConfig
+from fsai.planning.hairpin import CONE_BASE_RADIUS_M
 from fsai.planning.path import one_loop
 from fsai.planning.raceline import RacelineConfig, join_line, lap_raceline
 from fsai.planning.speed_profile import speed_profile
@@ -55,6 +56,12 @@ class LapPlannerConfig:
     tight_above_1pm: float = 0.3
     tight_before_m: float = 12.0
     tight_after_m: float = 4.0
+    # The raceline ahead must clear the cones seen now: where it passes a cone closer than the
+    # body's half width, a cone's base radius and clearance_m (the map's correction off, a
+    # cone knocked onto it), the local planner drives until it clears again, the car then
+    # joining the raceline from where it is. Checked over clearance_ahead_m of the raceline.
+    clearance_m: float = 0.1
+    clearance_ahead_m: float = 15.0
     raceline_profile: SpeedProfileConfig = field(
         default_factory=lambda: SpeedProfileConfig(max_lat_acc_mps2=9.5, max_speed_mps=17.0)
     )
@@ -64,8 +71,8 @@ class LapPlannerConfig:
     )
 
     def __post_init__(self) -> None:
-        positive(self, "join_m", "tight_above_1pm")
-        non_negative(self, "skip_start_m", "tight_before_m", "tight_after_m")
+        positive(self, "join_m", "tight_above_1pm", "clearance_ahead_m")
+        non_negative(self, "skip_start_m", "tight_before_m", "tight_after_m", "clearance_m")
 
 
 @dataclass(frozen=True)
@@ -88,8 +95,15 @@ class ReferenceUpdate:
 class LapPlanner:
     """The reference path (a mission's, or the raceline after lap 1), chosen once per cycle."""
 
-    def __init__(self, config: LapPlannerConfig, executor: Executor | None = None) -> None:
+    def __init__(
+        self, config: LapPlannerConfig, executor: Executor | None = None,
+        body: BodyOutline | None = None,
+    ) -> None:  # fmt: skip
         self.config = config
+        body = BodyOutline() if body is None else body
+        # the raceline's least distance to a cone's centre
+        self._clear_m = body.half_width_m + CONE_BASE_RADIUS_M + config.clearance_m
+        self._blocked = False  # a cone seen now is on the raceline ahead: the local plan drives
         self._executor = executor  # fits the raceline off the stack's cycle (the car's)
         self._pending: Future | None = None
         self._lap1_map: list[np.ndarray] = []  # the car's poses in map during lap 1
@@ -113,7 +127,7 @@ class LapPlanner:
     @property
     def drives_locally(self) -> bool:
         """Whether the local planner's path is the one driven (not the raceline)."""
-        return not self._on_raceline() or self._local_here
+        return not self._on_raceline() or self._local_here or self._blocked
 
     # --- lap 1 ------------------------------------------------------------------------------
 
@@ -180,12 +194,16 @@ class LapPlanner:
         mission_path_closed: bool,
         pose: Pose2D | None,
         map_T_odom: np.ndarray,
+        tracks: TrackedConeArray | None = None,
     ) -> ReferenceUpdate:
         """Chooses this cycle's reference: the mission's path (odom) where it gives one, else
-        the raceline (moved from map into odom by `map_T_odom`, x, y, yaw) once fitted."""
+        the raceline (moved from map into odom by `map_T_odom`, x, y, yaw) once fitted, unless
+        it passes too near one of the `tracks` (the cones seen now, odom) ahead."""
         self._collect()
         if mission_path is None and self._raceline is not None:
-            return self._follow_raceline(stamp, pose, map_T_odom)
+            update = self._follow_raceline(stamp, pose, map_T_odom)
+            self._check_clear(pose, tracks)
+            return update
         if mission_path is None:
             self._ref = None
             return ReferenceUpdate(refreshed=False, restart_local=False)
@@ -202,10 +220,32 @@ class LapPlanner:
 
     def active(self, local: Trajectory | None) -> Trajectory | None:
         """The path to follow: the reference, but the local planner's in the raceline's tight
-        bends (and where there is no reference)."""
-        if self._ref is not None and not (self._local_here and self._on_raceline()):
+        bends, where a cone seen is on it (and where there is no reference)."""
+        local_here = self._local_here or self._blocked
+        if self._ref is not None and not (local_here and self._on_raceline()):
             return self._ref
         return local
+
+    def _check_clear(self, pose: Pose2D | None, tracks: TrackedConeArray | None) -> None:
+        """Whether the raceline ahead of the car (odom) passes a cone seen now too near; on
+        the change, logged, and on clearing the car joins the raceline from where it is."""
+        blocked = False
+        if pose is not None and tracks is not None and len(tracks) and self._ref is not None:
+            cones = np.column_stack([tracks.tracks["x_odom"], tracks.tracks["y_odom"]])
+            ahead = _ahead(self._ref.path, (pose.x, pose.y), self.config.clearance_ahead_m)
+            gaps = np.linalg.norm(ahead[:, None, :] - cones[None, :, :], axis=2)
+            blocked = bool(gaps.min() < self._clear_m)
+        if blocked != self._blocked:
+            log.info("raceline %s", "blocked by a cone seen: the local plan drives" if blocked
+                     else "clear again: the car joins it from where it is")  # fmt: skip
+            if not blocked:
+                self._join, self._joined = None, False
+        self._blocked = blocked
+
+    @property
+    def blocked(self) -> bool:
+        """Whether a cone seen now is on the raceline ahead (the local plan drives)."""
+        return self._blocked
 
     def _follow_raceline(
         self, stamp: float, pose: Pose2D | None, map_T_odom: np.ndarray
@@ -230,7 +270,9 @@ class LapPlanner:
                                line.width_right, True)  # fmt: skip
             self._ref = Trajectory(stamp, "odom", moved, self._raceline[1])
         # in a tight stretch the local path's age counts (the watchdog, the path hold)
-        return ReferenceUpdate(refreshed=not self._local_here, restart_local=restart)
+        return ReferenceUpdate(
+            refreshed=not (self._local_here or self._blocked), restart_local=restart
+        )
 
     def _on_raceline(self) -> bool:
         return (
@@ -287,6 +329,13 @@ def fit_raceline(
         return None
     speeds = speed_profile(line, config.raceline_profile, v_start_mps=0.0, v_end_mps=None)
     return line, speeds, _tight_stretches(line, config)
+
+
+def _ahead(path: CentrePath, car_xy: tuple[float, float], length_m: float) -> np.ndarray:
+    """(N, 2) samples of the closed path from the one nearest the car over `length_m` on."""
+    i = int(np.argmin(np.hypot(path.xy[:, 0] - car_xy[0], path.xy[:, 1] - car_xy[1])))
+    ahead = (path.s - path.s[i]) % path.length_m
+    return path.xy[ahead <= length_m]
 
 
 def _tight_stretches(line: CentrePath, cfg: LapPlannerConfig) -> np.ndarray:

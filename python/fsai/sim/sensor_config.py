@@ -14,6 +14,7 @@ from typing import Any
 from fsai.config import apply_mapping, default_path, load_yaml
 from fsai.sim.inertial_sensors import GnssModel, ImuModel, WheelModel
 from fsai.sim.synthetic_lidar import LidarModel
+from fsai.zed_modes import ZED_MODES
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,9 @@ class CameraConfig:
 
     rate_hz: float = 15.0
     baseline_m: float = 0.12
+    # a ZED video mode (fsai.zed_modes: VGA 672 x 376, HD 1280 x 720, FHD, 2K) sets each eye's
+    # size, and rate_hz must be one of its frame rates; '' takes width_px and height_px
+    mode: str = ""
     width_px: int = 640
     height_px: int = 360
     hfov_deg: float = 110.0
@@ -104,6 +108,17 @@ class CameraConfig:
     shadows: bool = False
     noise_field_pad_px: int = 64
     parallel_right_eye: bool = True  # render camera_right in a second process
+
+    def __post_init__(self) -> None:
+        if not self.mode:
+            return
+        zed = ZED_MODES.get(self.mode)
+        if zed is None:
+            raise ValueError(f"mode: one of {', '.join(ZED_MODES)} or '', got {self.mode!r}")
+        if self.rate_hz not in zed.fps:
+            raise ValueError(f"rate_hz: mode {self.mode} offers {zed.fps} fps, got {self.rate_hz}")
+        object.__setattr__(self, "width_px", zed.width_px)  # frozen: set once, here
+        object.__setattr__(self, "height_px", zed.height_px)
 
 
 @dataclass(frozen=True)
