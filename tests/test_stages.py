@@ -18,7 +18,7 @@ from fsai.mission import Phase, make_mission
 from fsai.mission.watchdog import Watchdog, WatchdogConfig, WatchdogInput
 from fsai.msgs import CentrePath, Pose2D, TrackedConeArray, Trajectory, VehicleCommand
 from fsai.perception.lidar import SIZE_LARGE, SIZE_SMALL, TRACK_DTYPE
-from fsai.planning.lap import LapPlanner, LapPlannerConfig, _tight_stretches
+from fsai.planning.lap import LapPlanner, LapPlannerConfig, _tight_stretches, body_gaps
 from fsai.planning.local import LocalContext, LocalPlanner, LocalPlannerConfig
 from fsai.runners.simulation import stack_for
 from fsai.sim.simulator import SimConfig, Simulator
@@ -245,7 +245,7 @@ def test_the_local_planner_drives_where_a_cone_seen_is_on_the_raceline_ahead():
     p = LapPlanner(LapPlannerConfig())
     p._raceline = (line, np.full(len(line.s), 8.0))
     local = Trajectory(0.0, "odom", _straight_path(0.0, 10.0), np.full(21, 4.0))
-    limit = BodyOutline().half_width_m + 0.114 + p.config.clearance_m  # 0.929 m
+    limit = BodyOutline().half_width_m + 0.114 + p.config.clearance_m  # 0.929 m beside it
 
     def cycle(t: float, cone_xy: tuple[float, float]) -> Trajectory | None:
         tracks = np.zeros(1, TRACK_DTYPE)
@@ -256,8 +256,21 @@ def test_the_local_planner_drives_where_a_cone_seen_is_on_the_raceline_ahead():
     assert cycle(0.0, (8.0, limit + 0.02)) is p._ref and not p.blocked  # beside the line
     assert cycle(0.1, (8.0, limit - 0.02)) is local and p.blocked and p.drives_locally
     assert cycle(0.2, (14.0, 0.3)) is local  # still on it, further on: within the 15 m ahead
-    assert cycle(0.3, (16.0, 0.3)) is p._ref and not p.blocked  # beyond the checked length
-    assert cycle(0.4, (-3.0, 0.0)) is p._ref  # behind the car: not ahead of it
+    front = BodyOutline().front_m  # the body reaches this far ahead of the last pose checked
+    assert cycle(0.3, (15.0 + front + 0.114 + 0.12, 0.0)) is p._ref and not p.blocked
+    assert cycle(0.35, (15.0 + front + 0.114 + 0.08, 0.0)) is local
+    assert cycle(0.4, (-3.0, 0.0)) is p._ref  # behind the car's body: not ahead of it
+
+
+def test_the_body_s_gap_to_a_cone_along_a_path():
+    body = BodyOutline()  # rear 0.5, front 2.315, half width 0.715 (frames.yaml)
+    xy, heading = np.zeros((1, 2)), np.zeros(1)
+    cones = np.array([[1.0, 1.715], [3.315, 0.0], [-1.5, 0.0], [4.315, 2.715], [1.0, 0.3]])
+    gaps = body_gaps(xy, heading, cones, body)[0]
+    np.testing.assert_allclose(gaps, [1.0, 1.0, 1.0, math.sqrt(8.0), 0.0])
+    # turned 90 deg left, the body's front reaches along +y
+    gaps = body_gaps(xy, np.array([math.pi / 2]), np.array([[0.0, 3.315], [1.715, 1.0]]), body)
+    np.testing.assert_allclose(gaps[0], [1.0, 1.0], atol=1e-12)
 
 
 def test_a_mission_path_is_followed_at_its_own_profile():

@@ -111,9 +111,9 @@ lap:
   tight_above_1pm: 0.3
   tight_before_m: 12.0
   tight_after_m: 4.0
-  # Where the raceline ahead (this far) passes a cone seen now nearer than the body's half width
-  # (frames.yaml), a cone's base radius and clearance_m, the local planner drives until it
-  # clears (the map's correction off, a cone knocked onto it).
+  # Where the body (frames.yaml), its rear axle on the raceline ahead (this far), passes a cone
+  # seen now nearer than the cone's base radius and clearance_m, the local planner drives until
+  # it clears (the map's correction off, a cone knocked onto it).
   clearance_m: 0.1
   clearance_ahead_m: 15.0
   raceline_profile:  # the tyres peak at 13.7 m/s^2: 9.5 keeps 30 % in reserve

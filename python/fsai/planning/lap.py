@@ -56,10 +56,11 @@ class LapPlannerConfig:
     tight_above_1pm: float = 0.3
     tight_before_m: float = 12.0
     tight_after_m: float = 4.0
-    # The raceline ahead must clear the cones seen now: where it passes a cone closer than the
-    # body's half width, a cone's base radius and clearance_m (the map's correction off, a
-    # cone knocked onto it), the local planner drives until it clears again, the car then
-    # joining the raceline from where it is. Checked over clearance_ahead_m of the raceline.
+    # The raceline ahead must clear the cones seen now: where the body (frames.yaml), its rear
+    # axle on the raceline, passes a cone closer than its base radius and clearance_m (the
+    # map's correction off, a cone knocked onto it), the local planner drives until it clears
+    # again, the car then joining the raceline from where it is. Checked over
+    # clearance_ahead_m of the raceline.
     clearance_m: float = 0.1
     clearance_ahead_m: float = 15.0
     raceline_profile: SpeedProfileConfig = field(
@@ -100,9 +101,8 @@ class LapPlanner:
         body: BodyOutline | None = None,
     ) -> None:  # fmt: skip
         self.config = config
-        body = BodyOutline() if body is None else body
-        # the raceline's least distance to a cone's centre
-        self._clear_m = body.half_width_m + CONE_BASE_RADIUS_M + config.clearance_m
+        self._body = BodyOutline() if body is None else body
+        self._clear_m = CONE_BASE_RADIUS_M + config.clearance_m  # body to a cone's centre
         self._blocked = False  # a cone seen now is on the raceline ahead: the local plan drives
         self._executor = executor  # fits the raceline off the stack's cycle (the car's)
         self._pending: Future | None = None
@@ -232,9 +232,8 @@ class LapPlanner:
         blocked = False
         if pose is not None and tracks is not None and len(tracks) and self._ref is not None:
             cones = np.column_stack([tracks.tracks["x_odom"], tracks.tracks["y_odom"]])
-            ahead = _ahead(self._ref.path, (pose.x, pose.y), self.config.clearance_ahead_m)
-            gaps = np.linalg.norm(ahead[:, None, :] - cones[None, :, :], axis=2)
-            blocked = bool(gaps.min() < self._clear_m)
+            xy, heading = _ahead(self._ref.path, (pose.x, pose.y), self.config.clearance_ahead_m)
+            blocked = bool(body_gaps(xy, heading, cones, self._body).min() < self._clear_m)
         if blocked != self._blocked:
             log.info("raceline %s", "blocked by a cone seen: the local plan drives" if blocked
                      else "clear again: the car joins it from where it is")  # fmt: skip
@@ -331,11 +330,27 @@ def fit_raceline(
     return line, speeds, _tight_stretches(line, config)
 
 
-def _ahead(path: CentrePath, car_xy: tuple[float, float], length_m: float) -> np.ndarray:
-    """(N, 2) samples of the closed path from the one nearest the car over `length_m` on."""
+def _ahead(
+    path: CentrePath, car_xy: tuple[float, float], length_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The closed path's samples (N, 2) and headings (N,) from the one nearest the car over
+    `length_m` on."""
     i = int(np.argmin(np.hypot(path.xy[:, 0] - car_xy[0], path.xy[:, 1] - car_xy[1])))
-    ahead = (path.s - path.s[i]) % path.length_m
-    return path.xy[ahead <= length_m]
+    keep = (path.s - path.s[i]) % path.length_m <= length_m
+    return path.xy[keep], path.heading[keep]
+
+
+def body_gaps(
+    xy: np.ndarray, heading: np.ndarray, cones: np.ndarray, body: BodyOutline
+) -> np.ndarray:
+    """(N, M): the distance from the body, its rear axle at each pose (xy, heading) of a path,
+    to each cone's centre (0 inside the body): the body's corners swing off the path in bends."""
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    dx, dy = cones[None, :, 0] - xy[:, None, 0], cones[None, :, 1] - xy[:, None, 1]
+    along, across = c * dx + s * dy, -s * dx + c * dy
+    out_x = np.maximum(np.maximum(-body.rear_m - along, along - body.front_m), 0.0)
+    out_y = np.maximum(np.abs(across) - body.half_width_m, 0.0)
+    return np.hypot(out_x, out_y)
 
 
 def _tight_stretches(line: CentrePath, cfg: LapPlannerConfig) -> np.ndarray:
