@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from fsai.benchmarks.stereo_frames import _BOX_DTYPE, BANDS, Frame
+from fsai.benchmarks.stereo_frames import BANDS, Frame
 from fsai.msgs import CameraModel
 from fsai.perception.cone_depth import (
     ESTIMATES,
@@ -16,6 +16,7 @@ from fsai.perception.cone_depth import (
     ConeDepthEstimator,
     load_cone_depth_config,
 )
+from fsai.perception.detector import DETECTION_DTYPE
 from fsai.perception.stereo import StereoDepth
 
 
@@ -35,8 +36,8 @@ def with_detector_boxes(sequences: list[list[Frame]], iou: float = 0.5) -> list[
             pairs = _iou_matches(boxes_xyxy(found), truth, iou)
             keep = np.array([i for i, _ in pairs], dtype=int)
             cone = np.array([j for _, j in pairs], dtype=int)
-            boxes = np.zeros(len(keep), dtype=_BOX_DTYPE)
-            for name in _BOX_DTYPE.names:
+            boxes = np.zeros(len(keep), dtype=DETECTION_DTYPE)
+            for name in DETECTION_DTYPE.names:
                 boxes[name] = found[name][keep]
             frames.append(dataclasses.replace(
                 f, boxes=boxes, cone_index=f.cone_index[cone], true_depth=f.true_depth[cone],

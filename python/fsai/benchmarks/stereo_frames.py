@@ -11,6 +11,7 @@ import numpy as np
 from fsai.cones import CLASS_OF_COLOUR
 from fsai.msgs import CameraModel
 from fsai.perception.cone_depth import ConeDepthEstimator, load_cone_depth_config
+from fsai.perception.detector import DETECTION_DTYPE
 from fsai.sim.camera_sensor import StereoCamera
 from fsai.sim.sensor_config import CameraConfig
 from fsai.sim.world import World
@@ -103,7 +104,7 @@ def render_frames(
             base = np.column_stack(
                 [c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1], rel[:, 2]]
             )
-            boxes = np.zeros(len(index), dtype=_BOX_DTYPE)
+            boxes = np.zeros(len(index), dtype=DETECTION_DTYPE)
             for j, name in enumerate(("x1", "y1", "x2", "y2")):
                 boxes[name] = xyxy[:, j]
             boxes["confidence"] = 1.0
@@ -127,15 +128,3 @@ def render_frames(
     cam.close()
     world.close()
     return out, camera
-
-
-_BOX_DTYPE = np.dtype(
-    [
-        ("x1", "f4"),
-        ("y1", "f4"),
-        ("x2", "f4"),
-        ("y2", "f4"),
-        ("confidence", "f4"),
-        ("class_id", "i4"),
-    ]
-)  # fmt: skip  (the detector's DETECTION_DTYPE)
