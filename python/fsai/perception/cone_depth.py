@@ -258,9 +258,10 @@ class ConeDepthEstimator:
         ids = self._assign(boxes, raw_points, raw, pose, stamp, track_ids)
         variances = {name: self.variance(name, depths[name]) for name in depths}
         smoothed, var_s = self._smooth(ids, "stereo", est["stereo"], depths, variances, pose, stamp)
-        ground, var_g = self._smooth(ids, "ground", est["position"], depths, variances, pose, stamp)
-        if not c.smooth_position:
-            ground, var_g = depths["position"], variances["position"]
+        ground, var_g = depths["position"], variances["position"]
+        if c.smooth_position and c.combine == "inverse_variance":  # else final does not use it
+            ground, var_g = self._smooth(ids, "ground", est["position"], depths, variances, pose,
+                                         stamp)  # fmt: skip
         if c.combine == "paper":
             final = self._combine(smoothed, depths["position"], depths["box_size"])
         else:
@@ -340,13 +341,12 @@ class ConeDepthEstimator:
                     obs.popleft()
             if not obs:
                 continue
-            weights = np.array([1.0 / v for _, _, v in obs])
-            if c.combine == "paper":
-                weights = np.ones(len(obs))
+            inverse = np.array([1.0 / v for _, _, v in obs])
+            weights = np.ones(len(obs)) if c.combine == "paper" else inverse
             mean = weights @ np.array([p for _, p, _ in obs]) / weights.sum()
             point = np.array([*_from_odom(pose, mean), c.ground_z_m])
             depth[i] = g.depth_of(point[None])[0]
-            var[i] = 1.0 / float(np.sum([1.0 / v for _, _, v in obs]))
+            var[i] = 1.0 / float(inverse.sum())
         depth[(depth < c.min_depth_m) | (depth > c.max_depth_m)] = np.nan
         return depth, var
 

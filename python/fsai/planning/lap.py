@@ -203,7 +203,8 @@ class LapPlanner:
         if mission_path is None and self._raceline is not None:
             update = self._follow_raceline(stamp, pose, map_T_odom)
             self._check_clear(pose, tracks)
-            return update
+            # blocked, the local path is driven: its age counts (the watchdog, the path hold)
+            return ReferenceUpdate(update.refreshed and not self._blocked, update.restart_local)
         if mission_path is None:
             self._ref = None
             return ReferenceUpdate(refreshed=False, restart_local=False)
@@ -269,9 +270,7 @@ class LapPlanner:
                                line.width_right, True)  # fmt: skip
             self._ref = Trajectory(stamp, "odom", moved, self._raceline[1])
         # in a tight stretch the local path's age counts (the watchdog, the path hold)
-        return ReferenceUpdate(
-            refreshed=not (self._local_here or self._blocked), restart_local=restart
-        )
+        return ReferenceUpdate(refreshed=not self._local_here, restart_local=restart)
 
     def _on_raceline(self) -> bool:
         return (
